@@ -1,0 +1,253 @@
+"""The recorded-scene format (docs/DATASET.md): reading, validating and writing one scene.
+
+    <data_root>/<scene>/scene.yaml        name, fps, classes
+    <data_root>/<scene>/<split>/          train | test
+        video.mp4 (any container OpenCV reads)  or  frames/ (images sorted by file name)
+        audio.wav (WAV/FLAC, any rate, any channel count; sample 0 is the time of frame 0)
+        labels.csv (header ``frame,label``; optional for training, required for evaluation)
+
+Every problem raises :class:`SceneFormatError` naming the offending file. Synthetic scenes are written through
+:func:`write_split`, so nothing downstream can tell them from a recording.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import cv2
+import numpy as np
+import soundfile as sf
+import yaml
+
+SPLITS = ("train", "test")
+VIDEO_NAMES = ("video.mp4", "video.avi", "video.mkv", "video.mov")
+AUDIO_NAMES = ("audio.wav", "audio.flac")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+class SceneFormatError(ValueError):
+    """A scene on disk does not follow the documented format; the message names the file and the problem."""
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    name: str
+    fps: float
+    classes: tuple[str, ...]
+    root: Path
+
+    def split_dir(self, split: str) -> Path:
+        return self.root / split
+
+
+def read_scene_info(scene_dir: str | Path) -> SceneInfo:
+    scene_dir = Path(scene_dir)
+    path = scene_dir / "scene.yaml"
+    if not path.is_file():
+        raise SceneFormatError(f"{path}: missing; every scene directory needs a scene.yaml (see docs/DATASET.md)")
+    try:
+        meta = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise SceneFormatError(f"{path}: not valid YAML ({err})") from err
+    if not isinstance(meta, dict):
+        raise SceneFormatError(f"{path}: expected a mapping with name, fps and classes")
+    if "fps" not in meta:
+        raise SceneFormatError(f"{path}: no 'fps' given; add the video frame rate, e.g. 'fps: 30'")
+    fps = meta["fps"]
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+        raise SceneFormatError(f"{path}: 'fps' must be a positive number, got {fps!r}")
+    classes = meta.get("classes")
+    if not classes:
+        raise SceneFormatError(f"{path}: no 'classes' given; list the terrain class names, e.g. 'classes: [Tile, Carpet]'")
+    if not isinstance(classes, list) or not all(isinstance(c, str) and c.strip() for c in classes):
+        raise SceneFormatError(f"{path}: 'classes' must be a list of non-empty names, got {classes!r}")
+    if len(set(classes)) != len(classes):
+        raise SceneFormatError(f"{path}: 'classes' lists a name twice: {classes}")
+    return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir)
+
+
+# --------------------------------------------------------------------------------------------------- frames
+
+
+def _find_one(split_dir: Path, names: Sequence[str], what: str) -> Path:
+    for name in names:
+        if (split_dir / name).exists():
+            return split_dir / name
+    raise SceneFormatError(f"{split_dir}: missing {what} (expected one of {', '.join(names)})")
+
+
+def video_source(split_dir: Path) -> Path:
+    """The split's video file or frames/ folder."""
+    frames = split_dir / "frames"
+    if frames.is_dir():
+        return frames
+    return _find_one(split_dir, VIDEO_NAMES + ("frames/",), "video")
+
+
+def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
+    """Yield RGB uint8 frames (H, W, 3) from a video file or a frames/ folder, in time order.
+
+    Raises SceneFormatError for an unreadable or empty source, or a container frame rate that disagrees with
+    scene.yaml's (that would misalign audio and video).
+    """
+    if source.is_dir():
+        files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not files:
+            raise SceneFormatError(f"{source}: frames folder holds no images ({', '.join(IMAGE_SUFFIXES)})")
+        for path in files:
+            img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if img is None:
+                raise SceneFormatError(f"{path}: not a readable image")
+            yield cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        return
+    if not source.is_file():
+        raise SceneFormatError(f"{source}: video file missing")
+    cap = cv2.VideoCapture(str(source))
+    try:
+        if not cap.isOpened():
+            raise SceneFormatError(f"{source}: OpenCV cannot open this video (unreadable or unsupported container)")
+        container_fps = cap.get(cv2.CAP_PROP_FPS)
+        if fps is not None and container_fps > 0 and abs(container_fps - fps) > 0.01 * fps:
+            raise SceneFormatError(
+                f"{source}: the container says {container_fps:.3f} fps but scene.yaml says {fps:g}; "
+                "fix scene.yaml (a wrong rate would misalign audio and video)"
+            )
+        n = 0
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            n += 1
+            yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+        if n == 0:
+            raise SceneFormatError(f"{source}: the video holds no decodable frames")
+    finally:
+        cap.release()
+
+
+# ---------------------------------------------------------------------------------------------------- audio
+
+
+def audio_path(split_dir: Path) -> Path:
+    return _find_one(split_dir, AUDIO_NAMES, "audio")
+
+
+def read_audio(path: Path) -> tuple[np.ndarray, int]:
+    """Return (samples (n, channels) float32, sample rate); rejects empty, silent and non-finite audio."""
+    if not path.is_file():
+        raise SceneFormatError(f"{path}: audio file missing")
+    try:
+        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+    except (sf.LibsndfileError, RuntimeError) as err:
+        raise SceneFormatError(f"{path}: not a readable WAV/FLAC file ({err})") from err
+    if data.shape[0] == 0:
+        raise SceneFormatError(f"{path}: the audio is empty (0 samples)")
+    if not np.isfinite(data).all():
+        bad = int((~np.isfinite(data)).any(axis=1).sum())
+        raise SceneFormatError(f"{path}: the audio contains NaN or Inf ({bad} samples)")
+    if not np.any(data):
+        raise SceneFormatError(f"{path}: the audio is all zeros (was the microphone connected?)")
+    return data, int(rate)
+
+
+def check_audio_covers_video(path: Path, n_samples: int, rate: int, n_frames: int, fps: float,
+                             tolerance_s: float) -> None:
+    """Audio must last as long as the video (frame count / fps), up to ``tolerance_s`` seconds."""
+    audio_s = n_samples / rate
+    video_s = n_frames / fps
+    if audio_s + tolerance_s < video_s:
+        raise SceneFormatError(
+            f"{path}: the audio lasts {audio_s:.3f} s but the video has {n_frames} frames at {fps:g} fps "
+            f"({video_s:.3f} s); it is {video_s - audio_s:.3f} s short, beyond the tolerance of {tolerance_s:g} s"
+        )
+
+
+# --------------------------------------------------------------------------------------------------- labels
+
+
+def read_labels(path: Path, classes: Sequence[str], n_frames: int) -> np.ndarray:
+    """Return int64 class indices, one per frame, from a ``frame,label`` CSV covering every frame exactly once."""
+    if not path.is_file():
+        raise SceneFormatError(f"{path}: labels file missing")
+    index = {name: i for i, name in enumerate(classes)}
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or [c.strip() for c in rows[0]] != ["frame", "label"]:
+        raise SceneFormatError(f"{path}: the header must be 'frame,label', got {','.join(rows[0]) if rows else 'nothing'!r}")
+    body = [r for r in rows[1:] if r]
+    if len(body) != n_frames:
+        given = {int(r[0]) for r in body if r and r[0].strip().lstrip("-").isdigit()}
+        missing = [i for i in range(n_frames) if i not in given]
+        hint = f"; frames without a label start with {missing[:5]}" if missing else ""
+        raise SceneFormatError(f"{path}: {len(body)} label rows but the video has {n_frames} frames{hint}")
+    labels = np.full(n_frames, -1, dtype=np.int64)
+    for line, row in enumerate(body, start=2):
+        if len(row) != 2:
+            raise SceneFormatError(f"{path} line {line}: expected 'frame,label', got {row}")
+        try:
+            frame = int(row[0])
+        except ValueError:
+            raise SceneFormatError(f"{path} line {line}: frame {row[0]!r} is not an integer") from None
+        if not 0 <= frame < n_frames:
+            raise SceneFormatError(f"{path} line {line}: frame {frame} is out of range 0..{n_frames - 1}")
+        name = row[1].strip()
+        if name not in index:
+            raise SceneFormatError(
+                f"{path} line {line}: label {name!r} is not a class of scene.yaml ({', '.join(classes)})"
+            )
+        if labels[frame] != -1:
+            raise SceneFormatError(f"{path} line {line}: frame {frame} is labelled twice")
+        labels[frame] = index[name]
+    # equal counts, every frame in range and none twice: every frame is labelled exactly once
+    return labels
+
+
+# ---------------------------------------------------------------------------------------------------- write
+
+
+def write_scene_info(scene_dir: Path, name: str, fps: float, classes: Sequence[str], extra: dict | None = None) -> None:
+    meta = {"name": name, "fps": fps, "classes": list(classes)}
+    if extra:
+        meta.update(extra)
+    (scene_dir / "scene.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
+
+def write_split(split_dir: Path, frames: Sequence[np.ndarray] | Iterator[np.ndarray], audio: np.ndarray, rate: int,
+                fps: float, labels: Sequence[str] | None = None, as_frames_folder: bool = False) -> int:
+    """Write one split in the documented format; returns the number of frames written.
+
+    Callers write into a temporary directory (see :func:`terrain.io.atomic_directory`), so a crash leaves nothing.
+    """
+    split_dir.mkdir(parents=True, exist_ok=True)
+    n = 0
+    writer = None
+    try:
+        for frame in frames:
+            bgr = cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR)
+            if as_frames_folder:
+                (split_dir / "frames").mkdir(exist_ok=True)
+                cv2.imwrite(str(split_dir / "frames" / f"{n:06d}.png"), bgr)
+            else:
+                if writer is None:
+                    h, w = bgr.shape[:2]
+                    writer = cv2.VideoWriter(str(split_dir / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                    if not writer.isOpened():
+                        raise RuntimeError(f"{split_dir / 'video.mp4'}: OpenCV could not open an mp4v writer")
+                writer.write(bgr)
+            n += 1
+    finally:
+        if writer is not None:
+            writer.release()
+    sf.write(str(split_dir / "audio.wav"), audio, rate, subtype="PCM_16")
+    if labels is not None:
+        if len(labels) != n:
+            raise ValueError(f"{len(labels)} labels for {n} frames")
+        with (split_dir / "labels.csv").open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["frame", "label"])
+            w.writerows((i, name) for i, name in enumerate(labels))
+    return n

@@ -1,0 +1,209 @@
+"""The recorded-scene format: round trips and every bad-input message."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from conftest import make_recorded_split
+from terrain.datamodules.features import FeatureConfig, load_split_features
+from terrain.datamodules.scene import SceneFormatError, iter_frames, read_scene_info, video_source
+from terrain.io import atomic_directory
+
+CFG = FeatureConfig(crop_size=None)
+
+
+def load(root: Path, split: str = "train", cache: Path | None = None, cfg: FeatureConfig = CFG):
+    return load_split_features(read_scene_info(root), split, cfg, cache)
+
+
+@pytest.mark.parametrize("frames_folder", [True, False], ids=["frames_folder", "video_file"])
+def test_round_trip(tmp_path, frames_folder):
+    root = make_recorded_split(tmp_path / "hall", n_frames=45, frames_folder=frames_folder)
+    info = read_scene_info(root)
+    assert info.name == "hall" and info.fps == 30.0 and info.classes == ("A", "B")
+    source = video_source(root / "train")
+    assert source.name == ("frames" if frames_folder else "video.mp4")
+    frames = list(iter_frames(source, info.fps))
+    assert len(frames) == 45 and frames[0].shape == (160, 160, 3)
+    # lossless PNGs come back exactly; the mp4 codec is lossy but keeps plain colours close
+    tol = 0 if frames_folder else 4
+    assert all(abs(float(f.mean()) - (i * 5) % 256) <= tol for i, f in enumerate(frames))
+    feats = load(root)
+    assert feats.images.shape == (45, 128, 128, 3) and feats.mfcc.shape == (45, 26)
+    np.testing.assert_array_equal(feats.labels, [(i * 2) // 45 for i in range(45)])
+
+
+def test_scene_usable_by_directory_name(tmp_path):
+    from terrain.datamodules import resolve_scene_dir
+
+    make_recorded_split(tmp_path / "my_corridor", n_frames=30)
+    assert resolve_scene_dir("my_corridor", tmp_path) == tmp_path / "my_corridor"
+    with pytest.raises(SceneFormatError, match=re.escape(str(tmp_path / "elsewhere" / "scene.yaml")) + ".*missing"):
+        resolve_scene_dir("elsewhere", tmp_path)
+
+
+# ------------------------------------------------------------------------------------------- bad input
+
+
+def write_yaml(root: Path, text: str) -> None:
+    (root / "scene.yaml").write_text(text)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("name: x\nclasses: [A, B]\n", r"no 'fps' given"),
+    ("name: x\nfps: 30\n", r"no 'classes' given"),
+    ("name: x\nfps: 30\nclasses: []\n", r"no 'classes' given"),
+    ("name: x\nfps: -3\nclasses: [A]\n", r"'fps' must be a positive number"),
+    ("name: x\nfps: 30\nclasses: [A, A]\n", r"lists a name twice"),
+    ("fps: [30\n", r"not valid YAML"),
+])
+def test_bad_scene_yaml(tmp_path, text, message):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    write_yaml(root, text)
+    with pytest.raises(SceneFormatError, match=re.escape(str(root / "scene.yaml")) + ".*" + message):
+        read_scene_info(root)
+
+
+def test_missing_scene_yaml(tmp_path):
+    (tmp_path / "s").mkdir()
+    with pytest.raises(SceneFormatError, match=r"scene.yaml: missing"):
+        read_scene_info(tmp_path / "s")
+
+
+def test_missing_video(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    for p in (root / "train" / "frames").iterdir():
+        p.unlink()
+    (root / "train" / "frames").rmdir()
+    with pytest.raises(SceneFormatError, match=re.escape(str(root / "train")) + r": missing video"):
+        load(root)
+
+
+def test_missing_audio(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    (root / "train" / "audio.wav").unlink()
+    with pytest.raises(SceneFormatError, match=re.escape(str(root / "train")) + r": missing audio"):
+        load(root)
+
+
+def test_missing_split(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    import shutil
+
+    shutil.rmtree(root / "test")
+    with pytest.raises(SceneFormatError, match=re.escape(str(root / "test")) + r": split directory missing"):
+        load(root, "test")
+
+
+def test_unreadable_video(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30, frames_folder=False)
+    (root / "train" / "video.mp4").write_bytes(b"this is not a video")
+    with pytest.raises(SceneFormatError, match=r"video.mp4: OpenCV cannot open this video"):
+        load(root)
+
+
+def test_empty_frames_folder(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    for p in (root / "train" / "frames").iterdir():
+        p.unlink()
+    with pytest.raises(SceneFormatError, match=r"frames: frames folder holds no images"):
+        load(root)
+
+
+def test_unreadable_frame(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    (root / "train" / "frames" / "000003.png").write_bytes(b"garbage")
+    with pytest.raises(SceneFormatError, match=r"000003.png: not a readable image"):
+        load(root)
+
+
+def test_container_fps_disagrees(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30, frames_folder=False)
+    write_yaml(root, "name: s\nfps: 25\nclasses: [A, B]\n")
+    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 30.000 fps but scene.yaml says 25"):
+        load(root)
+
+
+def test_audio_too_short(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=60, audio_s=1.5)
+    with pytest.raises(SceneFormatError,
+                       match=r"audio.wav: the audio lasts 1.500 s but the video has 60 frames at 30 fps \(2.000 s\); "
+                             r"it is 0.500 s short, beyond the tolerance of 0.1 s"):
+        load(root)
+
+
+def test_audio_short_within_tolerance_is_padded(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=60, audio_s=1.95)
+    assert load(root).mfcc.shape == (60, 26)
+
+
+@pytest.mark.parametrize("case, message", [
+    ("empty", r"the audio is empty \(0 samples\)"),
+    ("zeros", r"the audio is all zeros"),
+    ("nan", r"the audio contains NaN or Inf \(1 samples\)"),
+    ("inf", r"the audio contains NaN or Inf"),
+    ("garbage", r"not a readable WAV/FLAC file"),
+])
+def test_bad_audio(tmp_path, case, message):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    wav = root / "train" / "audio.wav"
+    if case == "garbage":
+        wav.write_bytes(b"RIFF....nonsense")
+    else:
+        data = {"empty": np.zeros((0, 1)), "zeros": np.zeros((22050, 1))}.get(case)
+        if data is None:
+            data = np.full((22050, 1), 0.1)
+            data[100] = np.nan if case == "nan" else np.inf
+        sf.write(str(wav), data.astype(np.float32), 22050, subtype="FLOAT")
+    with pytest.raises(SceneFormatError, match=re.escape(str(wav)) + ": " + message):
+        load(root)
+
+
+def _write_labels(root: Path, rows: list[str]) -> Path:
+    path = root / "train" / "labels.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("rows, message", [
+    (["frame,label"] + [f"{i},A" for i in range(29)] + ["29,Carpett"], r"line 31: label 'Carpett' is not a class of scene.yaml \(A, B\)"),
+    (["frame,label"] + [f"{i},A" for i in range(29)] + ["30,A"], r"line 31: frame 30 is out of range 0..29"),
+    (["frame,label"] + [f"{i},A" for i in range(29)] + ["3,A"], r"line 31: frame 3 is labelled twice"),
+    (["frame,label"] + [f"{i},A" for i in range(25)], r"25 label rows but the video has 30 frames; frames without a label start with \[25, 26, 27, 28, 29\]"),
+    (["frame,label"] + [f"{i},A" for i in range(31)], r"31 label rows but the video has 30 frames"),
+    (["frame,label"] + [f"{i},A" for i in range(29)] + ["x,A"], r"line 31: frame 'x' is not an integer"),
+    (["frame;label"] + [f"{i};A" for i in range(30)], r"the header must be 'frame,label'"),
+])
+def test_bad_labels(tmp_path, rows, message):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    path = _write_labels(root, rows)
+    with pytest.raises(SceneFormatError, match=re.escape(str(path)) + ".*" + message):
+        load(root)
+
+
+def test_crop_larger_than_frame(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30, size=(120, 100))
+    with pytest.raises(SceneFormatError, match=r"frames: frames are 120x100, smaller than the 128x128 centre crop"):
+        load(root, cfg=FeatureConfig(crop_size=128))
+
+
+def test_failed_extraction_leaves_no_cache_entry(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=60, audio_s=1.0)
+    cache = tmp_path / "cache"
+    with pytest.raises(SceneFormatError):
+        load(root, cache=cache)
+    assert not cache.exists() or list(cache.iterdir()) == []
+
+
+def test_atomic_directory_discards_on_error(tmp_path):
+    target = tmp_path / "scene"
+    with pytest.raises(RuntimeError):
+        with atomic_directory(target) as tmp:
+            (tmp / "half.txt").write_text("half")
+            raise RuntimeError("boom")
+    assert not target.exists() and list(tmp_path.iterdir()) == []
