@@ -1,0 +1,9 @@
+pseudo_labels:
+  _target_: terrain.callbacks.PseudoLabelCallback
+  output_dir: ${paths.output_dir}
+  every_n_epochs: 5        # also cluster mid-training, only to log cluster/nmi as the VAEs learn
+  log_embeddings: true
+  max_embedding_points: 1500
+reconstructions:
+  _target_: terrain.callbacks.ReconstructionLogger
+  n_images: 8

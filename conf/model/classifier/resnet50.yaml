@@ -1,0 +1,11 @@
+# As the paper: ResNet50 on 128x128 crops, trained from scratch on pseudo labels (no weights are downloaded;
+# weights_path may name a local state_dict, e.g. ImageNet weights saved with torch.save).
+_target_: terrain.models.TerrainClassifier
+backbone: resnet50
+weights_path: null
+augment: true
+optimizer:
+  _target_: torch.optim.AdamW
+  _partial_: true
+  lr: 1.0e-3
+  weight_decay: 1.0e-4

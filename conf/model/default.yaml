@@ -1,0 +1,3 @@
+defaults:
+  - representation: audio_visual_vae
+  - classifier: resnet50

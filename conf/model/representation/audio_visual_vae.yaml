@@ -1,0 +1,17 @@
+# The paper's two VAEs, trained in one fit. Latent sizes are equal so that eq. 3's min() compares distances of
+# comparable scale (both posteriors are pulled towards N(0, I)); see docs/MODELS.md.
+_target_: terrain.models.AudioVisualVAE
+audio:
+  input_dim: ${data.features.n_mfcc}
+  hidden: [128, 64]
+  latent_dim: 16
+visual:
+  image_size: ${data.features.image_size}
+  channels: [16, 32, 64, 128]
+  latent_dim: 16
+beta: 1.0
+kl_warmup_epochs: 3
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 1.0e-3

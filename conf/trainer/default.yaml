@@ -1,0 +1,10 @@
+_target_: lightning.pytorch.Trainer
+accelerator: cpu
+devices: 1
+strategy: auto
+precision: 32-true
+deterministic: false
+enable_progress_bar: true
+log_every_n_steps: 10
+num_sanity_val_steps: 0
+check_val_every_n_epoch: 1

@@ -1,0 +1,68 @@
+"""Agglomerative clustering on a precomputed distance matrix, with an optional automatic cluster count."""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.cluster import AgglomerativeClustering
+
+LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
+
+
+def weighted_silhouette(D: np.ndarray, labels: np.ndarray, weights: np.ndarray) -> float:
+    """Silhouette of items with multiplicities (a sequence of n frames counts n times), from distances alone.
+
+    Equal to scikit-learn's silhouette over the frames when every frame takes its sequence's distances, but costs
+    O(n_sequences^2) instead of O(n_frames^2).
+    """
+    ks = np.unique(labels)
+    if len(ks) < 2:
+        return -1.0
+    w = np.asarray(weights, dtype=np.float64)
+    # mean distance from each item to each cluster, weighted by frame counts
+    M = np.stack([(D[:, labels == k] * w[labels == k]).sum(1) for k in ks], axis=1)
+    size = np.array([w[labels == k].sum() for k in ks])
+    own = np.searchsorted(ks, labels)
+    same = size[own] - 1.0  # exclude the frame itself; its zero self-distance is already in the sum
+    a = np.where(same > 0, M[np.arange(len(D)), own] / np.maximum(same, 1e-12), 0.0)
+    other = M / size[None, :]
+    other[np.arange(len(D)), own] = np.inf
+    b = other.min(1)
+    s = np.where(same > 0, (b - a) / np.maximum(np.maximum(a, b), 1e-12), 0.0)
+    return float((s * w).sum() / w.sum())
+
+
+def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None, max_clusters: int = 10) -> np.ndarray:
+    """Cluster labels 0..K-1 for the items of a symmetric distance matrix.
+
+    ``n_clusters="auto"``: K in 2..max_clusters maximising the frame-weighted silhouette. Silhouette needs no
+    distribution model and works on any dissimilarity, which the min() of eq. 3 is (it is not a metric).
+    """
+    D = np.asarray(D, dtype=np.float64)
+    if D.ndim != 2 or D.shape[0] != D.shape[1]:
+        raise ValueError(f"D must be a square distance matrix, got shape {D.shape}")
+    if not np.isfinite(D).all() or (D < 0).any():
+        raise ValueError("D must hold finite, non-negative distances")
+    if linkage not in LINKAGES:
+        raise ValueError(f"linkage must be one of {LINKAGES}, got {linkage!r}")
+    n = len(D)
+    weights = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
+    if n == 1:
+        return np.zeros(1, dtype=np.int64)
+    if n_clusters == "auto":
+        best, best_score = None, -np.inf
+        for k in range(2, min(max_clusters, n - 1) + 1):
+            labels = _fit(D, k, linkage)
+            score = weighted_silhouette(D, labels, weights)
+            if score > best_score:
+                best, best_score = labels, score
+        return best if best is not None else np.zeros(n, dtype=np.int64)
+    if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 1:
+        raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
+    return _fit(D, min(int(n_clusters), n), linkage)
+
+
+def _fit(D: np.ndarray, k: int, linkage: str) -> np.ndarray:
+    if k == 1:
+        return np.zeros(len(D), dtype=np.int64)
+    model = AgglomerativeClustering(n_clusters=k, metric="precomputed", linkage=linkage)
+    return model.fit_predict(D).astype(np.int64)

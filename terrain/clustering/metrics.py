@@ -1,0 +1,62 @@
+"""Evaluation: NMI (x100, as the paper's tables), the Hungarian map cluster -> class, classification scores."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from sklearn.metrics import confusion_matrix, normalized_mutual_info_score, precision_recall_fscore_support
+
+from terrain.clustering._validation import as_labels
+
+
+def nmi(labels_true, labels_pred) -> float:
+    """Normalised mutual information x 100 (arithmetic normalisation, scikit-learn's default)."""
+    t, p = as_labels(labels_true, "labels_true"), as_labels(labels_pred, "labels_pred")
+    if len(t) != len(p):
+        raise ValueError(f"labels_true and labels_pred differ in length: {len(t)} vs {len(p)}")
+    return 100.0 * float(normalized_mutual_info_score(t, p))
+
+
+class HungarianMap:
+    """Cluster id -> class index, fitted on the train split's ground truth only.
+
+    One-to-one by the Hungarian algorithm on the contingency table; when there are more clusters than classes, the
+    clusters left over take their majority class (so no frame is left unnamed).
+    """
+
+    def fit(self, labels_true, labels_pred, n_classes: int | None = None) -> "HungarianMap":
+        t, p = as_labels(labels_true, "labels_true"), as_labels(labels_pred, "labels_pred")
+        if len(t) != len(p):
+            raise ValueError(f"labels_true and labels_pred differ in length: {len(t)} vs {len(p)}")
+        n_classes = n_classes or int(t.max()) + 1
+        n_clusters = int(p.max()) + 1
+        table = np.zeros((n_clusters, n_classes), dtype=np.int64)
+        np.add.at(table, (p, t), 1)
+        rows, cols = linear_sum_assignment(-table)
+        mapping = table.argmax(axis=1)
+        mapping[rows] = cols
+        self.mapping_ = mapping.astype(np.int64)
+        self.table_ = table
+        return self
+
+    def transform(self, labels_pred) -> np.ndarray:
+        p = as_labels(labels_pred, "labels_pred")
+        if p.max() >= len(self.mapping_):
+            raise ValueError(f"cluster id {int(p.max())} was not seen when the map was fitted")
+        return self.mapping_[p]
+
+
+def classification_scores(labels_true, labels_pred, classes: Sequence[str]) -> dict:
+    """Accuracy, per-class precision / recall / F1 / support (the paper's Table III), macro averages, confusion."""
+    t, p = as_labels(labels_true, "labels_true"), as_labels(labels_pred, "labels_pred")
+    idx = list(range(len(classes)))
+    prec, rec, f1, support = precision_recall_fscore_support(t, p, labels=idx, zero_division=0)
+    return {
+        "accuracy": 100.0 * float((t == p).mean()),
+        "macro_f1": 100.0 * float(f1.mean()),
+        "per_class": {name: {"precision": 100.0 * float(prec[i]), "recall": 100.0 * float(rec[i]),
+                             "f1": 100.0 * float(f1[i]), "support": int(support[i])} for i, name in enumerate(classes)},
+        "confusion": confusion_matrix(t, p, labels=idx).tolist(),
+    }

@@ -1,0 +1,8 @@
+"""Plain nn.Modules; the LightningModules in terrain.models compose them."""
+
+from terrain.models.components.conv import ConvDecoder, ConvEncoder
+from terrain.models.components.mlp import MLPDecoder, MLPEncoder
+from terrain.models.components.resnet import build_resnet
+from terrain.models.components.vae import GaussianVAE
+
+__all__ = ["ConvDecoder", "ConvEncoder", "MLPDecoder", "MLPEncoder", "build_resnet", "GaussianVAE"]
