@@ -27,6 +27,15 @@ stages:
     max_epochs: 4
     frame_stride: 3
 
+# Baselines scored on the same latents as the configured clustering, logged as cluster/nmi_<name> (they never
+# become pseudo labels). Those needing a modality the representation lacks are skipped. `baselines={}` turns off.
+baselines:
+  audio_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [audio], n_clusters: null}
+  visual_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [visual], n_clusters: null}
+  audio_visual_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [audio, visual], n_clusters: null}
+  audio_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [audio], n_clusters: null}
+  visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [visual], n_clusters: null}
+
 save_checkpoints: true
 # The value train() returns, for sweepers: any key of metrics.json written with "/" (cluster/nmi, test/accuracy).
 optimized_metric: cluster/nmi

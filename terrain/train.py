@@ -21,6 +21,7 @@ import lightning as L
 import numpy as np
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
 from terrain.callbacks.figures import confusion_figure
@@ -60,7 +61,10 @@ def train(cfg: DictConfig) -> float:
     t = time.perf_counter()
     n_clusters = resolve_n_clusters(cfg.clustering.n_clusters, dm)
     clusterer = instantiate(cfg.clustering, n_clusters=n_clusters, random_state=cfg.seed, _convert_="all")
-    pseudo_cb = instantiate(cfg.callbacks.pseudo_labels, clusterer=clusterer)
+    baselines = {name: instantiate(c, n_clusters=resolve_n_clusters(c.get("n_clusters"), dm), random_state=cfg.seed,
+                                   _convert_="all")
+                 for name, c in (cfg.get("baselines") or {}).items()}
+    pseudo_cb = instantiate(cfg.callbacks.pseudo_labels, clusterer=clusterer, baselines=baselines)
     extra = [instantiate(c) for k, c in cfg.callbacks.items() if k != "pseudo_labels"]
     representation = instantiate(cfg.model.representation)
     dm.frame_stride = cfg.stages.representation.frame_stride
@@ -85,9 +89,13 @@ def train(cfg: DictConfig) -> float:
     if cfg.save_checkpoints:
         trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt")
 
+    if cfg.stages.classifier.max_epochs <= 0:  # pseudo labels only (NMI sweeps)
+        return finish(cfg, out, metrics, timings, wall)
+
     # -- stage 2: camera-only classifier on pseudo labels --------------------------------------------------
     t = time.perf_counter()
-    classifier = instantiate(cfg.model.classifier, num_classes=dm.num_pseudo_classes, cluster_names=cluster_names)
+    classifier = instantiate(cfg.model.classifier, num_classes=dm.num_pseudo_classes, cluster_names=cluster_names,
+                             preprocessing=dm.image_preprocessing)
     dm.frame_stride = cfg.stages.classifier.frame_stride
     trainer = make_trainer(cfg, "classifier", [])
     trainer.fit(classifier, datamodule=dm)
@@ -113,12 +121,19 @@ def train(cfg: DictConfig) -> float:
                                 "test/nmi": scores["nmi"]}, step=trainer.global_step)
                 tb.experiment.add_figure("test/confusion", confusion_figure(scores["confusion"], dm.classes,
                                                                             f"test split of {dm.scene.name}"))
-        timings["total_s"] = time.perf_counter() - wall
-        metrics["timings"] = timings
+    return finish(cfg, out, metrics, timings, wall)
+
+
+def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float) -> float:
+    """Write metrics.json (rank 0) and return the metric a sweeper optimises."""
+    timings["total_s"] = time.perf_counter() - wall
+    metrics["timings"] = timings
+    if rank_zero_only.rank == 0:
         metrics["config"] = OmegaConf.to_container(cfg, resolve=True)
         atomic_write_json(out / "metrics.json", metrics)
-        log.info("metrics: NMI %.1f, test %s; wrote %s", metrics["cluster"].get("nmi", float("nan")),
-                 {k: round(v, 1) for k, v in metrics["test"].items() if isinstance(v, float)}, out / "metrics.json")
+        log.info("NMI %.1f, test %s; wrote %s", metrics["cluster"].get("nmi", float("nan")),
+                 {k: round(v, 1) for k, v in metrics.get("test", {}).items() if isinstance(v, float)},
+                 out / "metrics.json")
     return lookup_metric(metrics, cfg.get("optimized_metric"))
 
 

@@ -35,6 +35,9 @@ def test_stride_and_val_block(dm):
     assert len(dm.val_indices) == 24 and dm.val_indices[0] == 216  # the last 10 % in time
     np.testing.assert_array_equal(dm.fit_indices, np.arange(0, 216, 2))
     assert len(dm.train_dataloader().dataset) == 108
+    dm.frame_stride = 4  # stages change the stride between fits
+    assert len(dm.train_dataloader().dataset) == 54
+    dm.frame_stride = 2
 
 
 def test_normalisation_uses_train_statistics_only(dm):

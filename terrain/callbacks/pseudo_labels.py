@@ -43,12 +43,18 @@ class PseudoLabelCallback(L.Callback):
     """At the end of representation training: pseudo labels for every train frame.
 
     ``every_n_epochs`` > 0 also clusters during training, only to log ``cluster/nmi`` as the encoders learn.
+    ``baselines`` (name -> clusterer) are fitted on the same latents at the end and logged as
+    ``cluster/nmi_<name>``: a like-for-like comparison on one representation. Baselines that need a modality the
+    representation lacks are skipped.
     Writes ``pseudo_labels.csv`` (frame, pseudo_label, audio_label, label) atomically into ``output_dir``.
     """
 
     def __init__(self, clusterer: Any, output_dir: str | Path | None = None, every_n_epochs: int = 0,
-                 log_embeddings: bool = True, max_embedding_points: int = 1500):
+                 log_embeddings: bool = True, max_embedding_points: int = 1500,
+                 baselines: dict[str, Any] | None = None):
         self.clusterer = clusterer
+        # other clusterers scored on the same latents at the end (cluster/nmi_<name>); they never set labels
+        self.baselines = dict(baselines or {})
         self.output_dir = Path(output_dir) if output_dir else None
         self.every_n_epochs, self.log_embeddings = every_n_epochs, log_embeddings
         self.max_embedding_points = max_embedding_points
@@ -70,7 +76,13 @@ class PseudoLabelCallback(L.Callback):
             start = time.perf_counter()
             features = encode_split(pl_module, dm, "train")
             self.clusterer.fit(features)
+            baseline_labels = {}
+            if final:
+                for name, clusterer in self.baselines.items():
+                    if set(clusterer.modalities) <= set(features):
+                        baseline_labels[name] = np.asarray(clusterer.fit_predict(features), dtype=np.int64)
             result = {
+                "baseline_labels": baseline_labels,
                 "labels": np.asarray(self.clusterer.labels_, dtype=np.int64),
                 "audio_labels": getattr(self.clusterer, "audio_labels_", None),
                 "n_sequences": getattr(self.clusterer, "n_sequences_", None),
@@ -87,6 +99,8 @@ class PseudoLabelCallback(L.Callback):
             metrics["cluster/nmi"] = nmi(truth, labels)
             if result["audio_labels"] is not None:
                 metrics["cluster/audio_sequence_nmi"] = nmi(truth, result["audio_labels"])
+            for name, baseline in result["baseline_labels"].items():
+                metrics[f"cluster/nmi_{name}"] = nmi(truth, baseline)
         result["metrics"] = metrics
         if trainer.logger is not None:
             trainer.logger.log_metrics(metrics, step=trainer.global_step)

@@ -9,33 +9,36 @@ LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, n
 
 
 def weighted_silhouette(D: np.ndarray, labels: np.ndarray, weights: np.ndarray) -> float:
-    """Silhouette of items with multiplicities (a sequence of n frames counts n times), from distances alone.
-
-    Equal to scikit-learn's silhouette over the frames when every frame takes its sequence's distances, but costs
-    O(n_sequences^2) instead of O(n_frames^2).
+    """Silhouette of sequences, with each sequence's frame count as its weight in the cluster means and in the
+    average. A cluster of one sequence scores 0 (scikit-learn's convention). With unit weights this is
+    scikit-learn's ``silhouette_score(D, labels, metric="precomputed")``.
     """
+    labels = np.asarray(labels)
     ks = np.unique(labels)
     if len(ks) < 2:
         return -1.0
     w = np.asarray(weights, dtype=np.float64)
-    # mean distance from each item to each cluster, weighted by frame counts
-    M = np.stack([(D[:, labels == k] * w[labels == k]).sum(1) for k in ks], axis=1)
-    size = np.array([w[labels == k].sum() for k in ks])
+    n = len(D)
     own = np.searchsorted(ks, labels)
-    same = size[own] - 1.0  # exclude the frame itself; its zero self-distance is already in the sum
-    a = np.where(same > 0, M[np.arange(len(D)), own] / np.maximum(same, 1e-12), 0.0)
-    other = M / size[None, :]
-    other[np.arange(len(D)), own] = np.inf
+    member = own[None, :] == np.arange(len(ks))[:, None]  # (K, n)
+    sums = (D * w[None, :]) @ member.T.astype(np.float64)  # (n, K): weighted distance sums to each cluster
+    size = member @ w  # (K,)
+    own_sum = sums[np.arange(n), own]  # the item's own zero self-distance adds nothing
+    own_size = size[own] - w
+    a = np.where(own_size > 0, own_sum / np.maximum(own_size, 1e-12), 0.0)
+    other = sums / size[None, :]
+    other[np.arange(n), own] = np.inf
     b = other.min(1)
-    s = np.where(same > 0, (b - a) / np.maximum(np.maximum(a, b), 1e-12), 0.0)
+    s = np.where(own_size > 0, (b - a) / np.maximum(np.maximum(a, b), 1e-12), 0.0)
     return float((s * w).sum() / w.sum())
 
 
 def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None, max_clusters: int = 10) -> np.ndarray:
     """Cluster labels 0..K-1 for the items of a symmetric distance matrix.
 
-    ``n_clusters="auto"``: K in 2..max_clusters maximising the frame-weighted silhouette. Silhouette needs no
-    distribution model and works on any dissimilarity, which the min() of eq. 3 is (it is not a metric).
+    ``n_clusters="auto"``: K in 2..max_clusters maximising the silhouette of the items weighted by ``weights``
+    (frame counts). Silhouette needs no distribution model and works on any dissimilarity, which the min() of
+    eq. 3 is (it is not a metric).
     """
     D = np.asarray(D, dtype=np.float64)
     if D.ndim != 2 or D.shape[0] != D.shape[1]:

@@ -132,11 +132,19 @@ class TerrainDataModule(L.LightningDataModule):
         self._mfcc_norm = {s: ((f.mfcc - self.mfcc_mean) / self.mfcc_std).astype(np.float32)
                            for s, f in self.splits.items()}
         n = train.n_frames
-        n_val = int(round(n * self.val_fraction))
-        self.fit_indices = np.arange(0, n - n_val, self.frame_stride)
-        self.val_indices = np.arange(n - n_val, n)
+        self._n_val = int(round(n * self.val_fraction))
         log.info("scene %s: %d train frames (%d fit, %d val), %d test frames, classes %s", self.scene.name, n,
-                 len(self.fit_indices), n_val, self.splits["test"].n_frames, list(self.scene.classes))
+                 n - self._n_val, self._n_val, self.splits["test"].n_frames, list(self.scene.classes))
+
+    @property
+    def fit_indices(self) -> np.ndarray:
+        """Train frames the models fit on: all but the validation block, every ``frame_stride``-th."""
+        return np.arange(0, self.n_frames("train") - self._n_val, self.frame_stride)
+
+    @property
+    def val_indices(self) -> np.ndarray:
+        n = self.n_frames("train")
+        return np.arange(n - self._n_val, n)
 
     # -- what models need to know ------------------------------------------------------------------------
 
@@ -155,6 +163,12 @@ class TerrainDataModule(L.LightningDataModule):
     @property
     def image_size(self) -> int:
         return self.feature_cfg.image_size
+
+    @property
+    def image_preprocessing(self) -> dict:
+        """What a deployed camera-only model needs to prepare frames as training did."""
+        return {"crop_size": self.feature_cfg.crop_size, "image_size": self.feature_cfg.image_size,
+                "image_mean": [float(v) for v in self.image_mean], "image_std": [float(v) for v in self.image_std]}
 
     def n_frames(self, split: str) -> int:
         return self.splits[split].n_frames

@@ -16,12 +16,14 @@ class TerrainClassifier(L.LightningModule):
     """Cross-entropy on ``batch[label_key]`` (pseudo labels by default).
 
     ``cluster_names`` names each output (the terrain class the train-split Hungarian map gave that cluster, or
-    ``cluster k``); it travels in the checkpoint so that predict can print names.
+    ``cluster k``); ``preprocessing`` (crop_size, image_size, image_mean, image_std of the train split) travels in
+    the checkpoint too, so that predict prepares camera frames exactly as training did.
     """
 
     def __init__(self, num_classes: int, backbone: str = "resnet50", weights_path: str | None = None,
                  optimizer: Callable[..., torch.optim.Optimizer] | None = None, label_key: str = "pseudo_label",
-                 augment: bool = True, cluster_names: Sequence[str] | None = None):
+                 augment: bool = True, cluster_names: Sequence[str] | None = None,
+                 preprocessing: dict | None = None):
         super().__init__()
         self.save_hyperparameters(ignore=["optimizer"])
         self.net = build_resnet(backbone, num_classes, weights_path)

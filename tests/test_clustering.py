@@ -1,0 +1,177 @@
+"""Each clustering step on hand-made arrays with known answers."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from terrain.clustering import (FeatureSwitchingClustering, FrameClustering, HungarianMap, agglomerate,
+                                classification_scores, concat_distance, merge_short_sequences, nmi,
+                                sequence_bounds, sequence_ids, sequence_means, switching_distance,
+                                weighted_silhouette)
+
+
+def test_clustering_package_is_torch_free():
+    import subprocess
+
+    code = "import sys, terrain.clustering; print('torch' in sys.modules, 'lightning' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False False"
+
+
+# eq. 1 ---------------------------------------------------------------------------------------------------
+
+
+def test_sequences_are_maximal_runs():
+    labels = [1, 1, 1, 0, 0, 1, 2, 2]
+    assert sequence_ids(labels).tolist() == [0, 0, 0, 1, 1, 2, 3, 3]
+    assert sequence_bounds(labels).tolist() == [[0, 3], [3, 5], [5, 6], [6, 8]]
+    assert sequence_ids([4]).tolist() == [0]
+
+
+def test_same_label_in_two_places_gives_two_sequences():
+    assert sequence_ids([0, 0, 1, 0, 0]).max() == 2
+
+
+# eq. 2 ---------------------------------------------------------------------------------------------------
+
+
+def test_sequence_means():
+    X = np.array([[0.0, 0], [2, 2], [10, 10], [20, 0]])
+    np.testing.assert_allclose(sequence_means(X, [0, 0, 1, 2]), [[1, 1], [10, 10], [20, 0]])
+    with pytest.raises(ValueError, match="has 3 rows, expected 4"):
+        sequence_means(X[:3], [0, 0, 1, 2])
+
+
+def test_merge_short_sequences():
+    assert merge_short_sequences([0, 0, 0, 1, 0, 0, 2, 2, 2, 2], 2).tolist() == [0] * 6 + [2] * 4
+    assert merge_short_sequences([0, 1, 0], 1).tolist() == [0, 1, 0]
+
+
+# eq. 3 ---------------------------------------------------------------------------------------------------
+
+
+def test_switching_distance_is_the_minimum_of_the_two_modalities():
+    za = np.array([[0.0], [1.0], [10.0]])
+    zv = np.array([[0.0], [5.0], [2.0]])
+    D = switching_distance(za, zv)
+    np.testing.assert_allclose(D, [[0, 1, 2], [1, 0, 3], [2, 3, 0]])
+    np.testing.assert_allclose(concat_distance(za, zv), [[0, np.sqrt(26), np.sqrt(104)],
+                                                        [np.sqrt(26), 0, np.sqrt(90)],
+                                                        [np.sqrt(104), np.sqrt(90), 0]])
+
+
+def test_median_scaling_balances_modalities():
+    rng = np.random.default_rng(0)
+    za, zv = rng.normal(size=(30, 4)), 100 * rng.normal(size=(30, 4))
+    D = switching_distance(za, zv, scale="median")
+    # without scaling the large visual space never wins the min; with it, both modalities contribute
+    assert (switching_distance(za, zv) == switching_distance(za, za)).all()
+    Da, Dv = [switching_distance(z, z, "median") for z in (za, zv)]
+    assert ((D == Da) & (Da != Dv)).any() and ((D == Dv) & (Da != Dv)).any()
+
+
+def test_feature_switching_merges_a_class_one_modality_splits():
+    """Terrain A sounds two ways (grain direction) but looks one way; terrain B looks like A's twin in colour
+    only in another modality... the switching distance reunites A, concatenation does not."""
+    rng = np.random.default_rng(0)
+    # sequences: A heading 0, B, A heading 90, B; 50 frames each; audio splits A, vision keeps A together
+    audio_means = {"A0": [0, 0], "A90": [8, 0], "B": [4, 6]}
+    visual_means = {"A0": [0, 0], "A90": [0, 0], "B": [6, 6]}
+    order = ["A0", "B", "A90", "B", "A0", "A90"]
+    za = np.concatenate([rng.normal(audio_means[s], 0.3, size=(50, 2)) for s in order])
+    zv = np.concatenate([rng.normal(visual_means[s], 0.3, size=(50, 2)) for s in order])
+    truth = np.concatenate([[0 if s.startswith("A") else 1] * 50 for s in order])
+    feats = {"audio": za, "visual": zv}
+    ours = FeatureSwitchingClustering(n_clusters=2, n_sequence_components=3, linkage="average").fit(feats)
+    assert ours.n_sequences_ == 6
+    assert nmi(truth, ours.labels_) == pytest.approx(100.0)
+    audio_only = FrameClustering("em", ["audio"], n_clusters=2).fit_predict(feats)
+    assert nmi(truth, audio_only) < 60
+
+
+def test_agglomerative_on_precomputed_distances_and_auto_k():
+    pts = np.array([0.0, 0.1, 0.2, 5.0, 5.1, 10.0, 10.2, 10.1])
+    D = np.abs(pts[:, None] - pts[None, :])
+    labels = agglomerate(D, 3)
+    assert len(set(labels[:3])) == 1 and len(set(labels[3:5])) == 1 and len(set(labels[5:])) == 1
+    assert len(set(labels)) == 3
+    auto = agglomerate(D, "auto", max_clusters=6)
+    assert nmi(labels, auto) == pytest.approx(100.0)
+    with pytest.raises(ValueError, match="square distance matrix"):
+        agglomerate(np.zeros((2, 3)), 2)
+    with pytest.raises(ValueError, match="linkage must be one of"):
+        agglomerate(D, 2, linkage="ward")
+
+
+def test_weighted_silhouette():
+    from sklearn.metrics import silhouette_score
+
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(7, 2))
+    labels = np.array([0, 0, 1, 1, 2, 2, 2])
+    D = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    assert weighted_silhouette(D, labels, np.ones(7)) == pytest.approx(silhouette_score(D, labels, metric="precomputed"))
+    w = np.array([3, 1, 2, 2, 1, 4, 1])
+    assert weighted_silhouette(D, labels, w) == pytest.approx(weighted_silhouette(D, labels, 5 * w))
+    # two tight pairs far apart: 1 for the pairs; a lone sequence scores 0 however long it is
+    D2 = np.array([[0, 1, 9, 9, 9], [1, 0, 9, 9, 9], [9, 9, 0, 1, 9], [9, 9, 1, 0, 9], [9, 9, 9, 9, 0.0]])
+    assert weighted_silhouette(D2, np.array([0, 0, 1, 1, 2]), np.array([1, 1, 1, 1, 100])) == pytest.approx(
+        4 * (1 - 1 / 9) / 104)
+
+
+def test_auto_cluster_count_is_discovered():
+    rng = np.random.default_rng(0)
+    blocks = [rng.normal(c, 0.2, size=(40, 2)) for c in ([0, 0], [4, 0], [0, 4], [0, 0], [4, 0], [0, 4])]
+    za = np.concatenate(blocks)
+    feats = {"audio": za, "visual": za}
+    assert FeatureSwitchingClustering(n_clusters="auto").fit(feats).n_clusters_ == 3
+    assert FrameClustering("em", ["audio"], n_clusters="auto").fit(feats).n_clusters_ == 3
+    assert FrameClustering("kmeans", ["audio"], n_clusters="auto").fit(feats).n_clusters_ == 3
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: FeatureSwitchingClustering(n_clusters=0), "n_clusters must be a positive int or 'auto'"),
+    (lambda: FeatureSwitchingClustering(linkage="ward"), "linkage must be one of"),
+    (lambda: FeatureSwitchingClustering(scale="zscore"), "scale must be one of"),
+    (lambda: FrameClustering("dbscan"), "method must be one of"),
+    (lambda: FrameClustering("em", ["lidar"]), "modalities must be a non-empty subset"),
+])
+def test_bad_parameters(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+def test_bad_features():
+    with pytest.raises(ValueError, match=r"features lack modalities \['visual'\]"):
+        FeatureSwitchingClustering(2).fit({"audio": np.zeros((4, 2))})
+    with pytest.raises(ValueError, match="different frame counts"):
+        FeatureSwitchingClustering(2).fit({"audio": np.zeros((4, 2)), "visual": np.zeros((5, 2))})
+    with pytest.raises(ValueError, match=r"features\['audio'\] contains NaN or Inf"):
+        FrameClustering("em", ["audio"], 2).fit({"audio": np.full((4, 2), np.nan)})
+
+
+# evaluation ----------------------------------------------------------------------------------------------
+
+
+def test_nmi_is_permutation_invariant_and_scaled_to_100():
+    assert nmi([0, 0, 1, 1], [5, 5, 3, 3]) == pytest.approx(100.0)
+    assert nmi([0, 0, 1, 1], [0, 1, 0, 1]) == pytest.approx(0.0)
+
+
+def test_hungarian_map_one_to_one_then_majority():
+    truth = np.array([0, 0, 0, 1, 1, 2, 2, 2])
+    clusters = np.array([2, 2, 3, 0, 0, 1, 1, 1])  # cluster 3 is a leftover piece of class 0
+    m = HungarianMap().fit(truth, clusters, n_classes=3)
+    assert m.mapping_.tolist() == [1, 2, 0, 0]
+    np.testing.assert_array_equal(m.transform(clusters), truth)
+    with pytest.raises(ValueError, match="cluster id 7 was not seen"):
+        m.transform([7])
+
+
+def test_classification_scores():
+    s = classification_scores([0, 0, 1, 1], [0, 1, 1, 1], ["tile", "carpet"])
+    assert s["accuracy"] == 75.0
+    assert s["per_class"]["tile"] == {"precision": 100.0, "recall": 50.0, "f1": pytest.approx(200 / 3), "support": 2}
+    assert s["confusion"] == [[1, 1], [0, 2]]
