@@ -15,9 +15,17 @@ from terrain.datamodules.synthetic import generate_scene  # noqa: E402
 
 
 @pytest.fixture(scope="session")
-def tiny_scene(tmp_path_factory) -> Path:
-    """A tiny synthetic GHC scene (240 train / 150 test frames), generated once per test session."""
-    return generate_scene(tmp_path_factory.mktemp("scenes") / "GHC_tiny", "GHC", size="tiny", seed=0)
+def data_dir(tmp_path_factory) -> Path:
+    """A data directory shared by the session: scenes and the feature cache are made once."""
+    return tmp_path_factory.mktemp("data")
+
+
+@pytest.fixture(scope="session")
+def tiny_scene(data_dir) -> Path:
+    """The tiny synthetic GHC scene (240 train / 150 test frames) where `scene=GHC` with size tiny looks for it."""
+    from terrain.datamodules.synthetic import synthetic_scene_dir
+
+    return generate_scene(synthetic_scene_dir(data_dir, "GHC", "tiny", 0), "GHC", size="tiny", seed=0)
 
 
 def make_recorded_split(root: Path, n_frames: int = 60, fps: float = 30.0, rate: int = 22050, channels: int = 1,

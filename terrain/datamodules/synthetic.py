@@ -28,6 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from scipy.signal import lfilter
+from tqdm.auto import tqdm
 
 from terrain.datamodules.scene import SPLITS, write_scene_info, write_split
 from terrain.io import atomic_directory
@@ -612,7 +613,8 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
     labels: list[str] = []
 
     def frames():
-        for frame, segment in rendered:
+        for frame, segment in tqdm(rendered, total=n_frames, desc=f"render {scene_name}/{split}", unit="fr",
+                                   leave=False):
             labels.append(class_names[route.segments[segment].cls])
             yield frame
 

@@ -1,0 +1,44 @@
+"""terrain.report turns a multirun directory into known tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from terrain.report import main
+
+
+def write_run(root: Path, num: int, experiment: str, scene: str, seed: int, nmi: float, baselines: dict,
+              accuracy: float | None = None) -> None:
+    run = root / str(num)
+    (run / ".hydra").mkdir(parents=True)
+    metrics = {"experiment": experiment, "scene": scene, "seed": seed,
+               "cluster": {"nmi": nmi, **{f"nmi_{k}": v for k, v in baselines.items()}}}
+    if accuracy is not None:
+        metrics["test"] = {"accuracy": accuracy, "per_class": {
+            "Tile": {"precision": 90.0, "recall": 80.0, "f1": 84.0, "support": 10}}}
+    (run / "metrics.json").write_text(json.dumps(metrics))
+
+
+def test_report_tables(tmp_path, capsys):
+    root = tmp_path / "multirun"
+    write_run(root, 0, "ours", "GHC", 0, 60.0, {"audio_em": 50.0}, accuracy=70.0)
+    write_run(root, 1, "ours", "GHC", 1, 70.0, {"audio_em": 40.0}, accuracy=80.0)
+    write_run(root, 2, "ours", "SH", 0, 90.0, {"audio_em": 80.0})
+    (root / "3" / ".hydra").mkdir(parents=True)  # a run that died before writing metrics.json
+    main([str(root)])
+    text = (root / "report.md").read_text()
+    assert text == capsys.readouterr().out
+    assert "| method | SH | GHC | total |" in text
+    assert "| ours | 90.0 | 65.0 ± 7.1 | 77.5 |" in text
+    assert "| audio_em@ours | 80.0 | 45.0 ± 7.1 | 62.5 |" in text
+    assert "| ours | GHC | Tile | 90.0 ± 0.0 | 80.0 ± 0.0 | 84.0 ± 0.0 | 75.0 ± 7.1 |" in text
+    assert "## Failed runs (no metrics.json)" in text and str(root / "3") in text
+    assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total"
+
+
+def test_report_on_empty_dir(tmp_path):
+    with pytest.raises(SystemExit, match="no metrics.json found"):
+        main([str(tmp_path)])
