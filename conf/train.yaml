@@ -17,6 +17,8 @@ defaults:
 task_name: train
 experiment_name: ours  # experiment files set this; it names the run in metrics.json and reports
 seed: 0
+# Size of the synthetic scenes: tiny | default (the CPU main job) | paper (about 8,000 frames per split, GPUs).
+scene_size: default
 
 # Per-stage training lengths and frame thinning (neighbouring frames at 30 fps are near duplicates).
 stages:

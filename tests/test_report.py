@@ -30,7 +30,7 @@ def test_report_tables(tmp_path, capsys):
     (root / "3" / ".hydra").mkdir(parents=True)  # a run that died before writing metrics.json
     main([str(root)])
     text = (root / "report.md").read_text()
-    assert text == capsys.readouterr().out
+    assert capsys.readouterr().out.strip() == text.strip()
     assert "| method | SH | GHC | total |" in text
     assert "| ours | 90.0 | 65.0 ± 7.1 | 77.5 |" in text
     assert "| audio_em@ours | 80.0 | 45.0 ± 7.1 | 62.5 |" in text

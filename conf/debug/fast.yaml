@@ -3,9 +3,7 @@
 defaults:
   - override /model/classifier: resnet18
 
-scene:
-  synthetic:
-    size: tiny
+scene_size: tiny
 stages:
   representation:
     max_epochs: 1

@@ -2,5 +2,5 @@
 # Written on first use to ${paths.data_dir}/synthetic/WH_<size>_seed<seed>/ in the recorded-scene format.
 name: WH
 synthetic:
-  size: default  # tiny | default (CPU main job) | paper (about 8,000 frames per split, for GPUs)
+  size: ${scene_size}
   seed: 0
