@@ -66,7 +66,9 @@ def train(cfg: DictConfig) -> float:
                  for name, c in (cfg.get("baselines") or {}).items()}
     pseudo_cb = instantiate(cfg.callbacks.pseudo_labels, clusterer=clusterer, baselines=baselines)
     extra = [instantiate(c) for k, c in cfg.callbacks.items() if k != "pseudo_labels"]
-    representation = instantiate(cfg.model.representation)
+    # a representation that clusters by itself (VaDE) is told the cluster count the clustering uses
+    sized = {"n_clusters": n_clusters} if "n_clusters" in cfg.model.representation else {}
+    representation = instantiate(cfg.model.representation, **sized)
     dm.frame_stride = cfg.stages.representation.frame_stride
     trainer = make_trainer(cfg, "representation", [pseudo_cb, *extra])
     trainer.fit(representation, datamodule=dm)

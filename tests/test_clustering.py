@@ -175,3 +175,17 @@ def test_classification_scores():
     assert s["accuracy"] == 75.0
     assert s["per_class"]["tile"] == {"precision": 100.0, "recall": 50.0, "f1": pytest.approx(200 / 3), "support": 2}
     assert s["confusion"] == [[1, 1], [0, 2]]
+
+
+def test_anchor_frames_keep_an_outlier_sequence_from_taking_a_cluster():
+    rng = np.random.default_rng(0)
+    # two terrains in long runs, and a 5-frame burst far from both (a stop, say) between them
+    za = np.concatenate([rng.normal(0, 0.2, (60, 2)), rng.normal(30, 0.2, (5, 2)), rng.normal(3, 0.2, (60, 2)),
+                         rng.normal(0, 0.2, (60, 2)), rng.normal(3, 0.2, (60, 2))])
+    truth = np.r_[[0] * 60, [0] * 5, [1] * 60, [0] * 60, [1] * 60]
+    feats = {"audio": za, "visual": za}
+    plain = FeatureSwitchingClustering(2, n_sequence_components=3).fit(feats)
+    assert plain.n_sequences_ == 5 and nmi(truth, plain.labels_) < 20  # the burst took one of the two clusters
+    anchored = FeatureSwitchingClustering(2, n_sequence_components=3, anchor_frames=20).fit(feats)
+    assert anchored.labels_[60:65].tolist() == [anchored.labels_[65]] * 5  # the burst (at 30) joined the nearer terrain (at 3)
+    assert nmi(truth[np.r_[0:60, 65:245]], anchored.labels_[np.r_[0:60, 65:245]]) == pytest.approx(100.0)

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
 
 from terrain.train import train
 
@@ -24,13 +23,16 @@ def make_cfg(tmp: Path, data_dir: Path, *overrides: str, config: str = "train"):
             f"paths.output_dir={tmp}/run", *overrides])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_experiment_configs_compose_and_instantiate(tmp_path, experiment):
-    cfg = make_cfg(tmp_path, tmp_path, f"experiment={experiment}")
+def test_every_experiment_runs_a_tiny_fast_version(tmp_path, data_dir, tiny_scene, experiment):
+    extra = ["stages.representation.max_epochs=2", "model.representation.pretrain_epochs=1"] if "vade" in experiment else []
+    cfg = make_cfg(tmp_path, data_dir, f"experiment={experiment}", "debug=fast", "baselines=null", *extra)
     assert cfg.experiment_name == experiment
-    clusterer = instantiate(cfg.clustering, n_clusters=4, _convert_="all")
-    representation = instantiate(cfg.model.representation)
-    assert set(clusterer.modalities) <= set(representation.modalities)
+    train(cfg)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["experiment"] == experiment and 0.0 <= metrics["cluster"]["nmi"] <= 100.0
+    assert 0.0 <= metrics["test"]["accuracy"] <= 100.0
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +97,7 @@ def test_recorded_scene_by_directory_name(tmp_path, tiny_scene):
     shutil.copytree(tiny_scene, data / "my_lab")
     (data / "my_lab" / "scene.yaml").write_text("name: my_lab\nfps: 30\nclasses: [Tile, Carpet, Concrete flooring, Rough concrete]\n")
     cfg = make_cfg(tmp_path, data, "debug=fast", "scene=recorded", "scene.name=my_lab", "stages.classifier.max_epochs=0",
-                   "baselines={}")
+                   "baselines=null")
     train(cfg)
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["scene"] == "my_lab" and metrics["n_train_frames"] == 240 and "test" not in metrics

@@ -1,5 +1,5 @@
 # @package _global_
-# Baseline (Table I): EM on z_audio per frame.
+# Baseline (paper Tables I/II): EM on each frame's z_audio.
 defaults:
   - override /model/representation: audio_vae
   - override /clustering: em

@@ -1,5 +1,5 @@
 # @package _global_
-# Baseline (Table I): EM on z_visual per frame.
+# Baseline (paper Tables I/II): EM on each frame's z_visual.
 defaults:
   - override /model/representation: visual_vae
   - override /clustering: em

@@ -4,4 +4,4 @@ defaults:
 accelerator: auto
 devices: auto
 strategy: ddp
-sync_batchnorm: true
+sync_batchnorm: false  # true on GPUs (torch has no CPU SyncBatchNorm)

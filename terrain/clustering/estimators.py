@@ -41,13 +41,17 @@ class FeatureSwitchingClustering:
     switching=False is the paper's "w/o feature switching" (Euclidean distance on [za, zv]).
     scale="median" (not in the paper) normalises each modality's distances by their median before combining.
     min_sequence_frames > 1 (not in the paper) merges EM flicker shorter than that into its neighbours.
+    anchor_frames > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative
+    step; shorter ones (stops, chatter, flicker) then join the cluster they are closest to on average, so that an
+    outlier sequence cannot take a cluster of its own.
     """
 
     modalities = ("audio", "visual")
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
-                 min_sequence_frames: int = 1, max_clusters: int = 10, random_state: int = 0):
+                 min_sequence_frames: int = 1, anchor_frames: int = 0, max_clusters: int = 10,
+                 random_state: int = 0):
         _check_n_clusters(n_clusters)
         if n_sequence_components is not None:
             _check_n_clusters(n_sequence_components)
@@ -58,6 +62,7 @@ class FeatureSwitchingClustering:
         self.n_clusters, self.n_sequence_components = n_clusters, n_sequence_components
         self.covariance_type, self.linkage, self.switching, self.scale = covariance_type, linkage, switching, scale
         self.min_sequence_frames, self.max_clusters, self.random_state = min_sequence_frames, max_clusters, random_state
+        self.anchor_frames = anchor_frames
 
     def fit(self, features: Mapping[str, np.ndarray]) -> "FeatureSwitchingClustering":
         za, zv = _features(features, self.modalities)
@@ -68,7 +73,17 @@ class FeatureSwitchingClustering:
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
         D = switching_distance(ma, mv, self.scale) if self.switching else concat_distance(ma, mv, self.scale)
         counts = np.bincount(self.sequence_ids_)
-        self.sequence_labels_ = agglomerate(D, self.n_clusters, self.linkage, counts, self.max_clusters)
+        anchors = counts >= self.anchor_frames
+        if anchors.sum() < 2:  # too few long sequences: every sequence is an anchor
+            anchors[:] = True
+        labels = np.empty(len(counts), dtype=np.int64)
+        labels[anchors] = agglomerate(D[np.ix_(anchors, anchors)], self.n_clusters, self.linkage, counts[anchors],
+                                      self.max_clusters)
+        if (~anchors).any():
+            ks = np.unique(labels[anchors])
+            to_clusters = np.stack([D[np.ix_(~anchors, anchors & (labels == k))].mean(1) for k in ks], axis=1)
+            labels[~anchors] = ks[to_clusters.argmin(1)]
+        self.sequence_labels_ = labels
         self.labels_ = self.sequence_labels_[self.sequence_ids_]
         self.n_sequences_ = len(counts)
         self.n_clusters_ = int(self.labels_.max()) + 1
@@ -101,6 +116,24 @@ class FrameClustering:
         else:
             self.labels_ = fit_kmeans(X, self.n_clusters, self.random_state, self.max_clusters)
         self.labels_ = np.unique(self.labels_, return_inverse=True)[1].astype(np.int64)  # ids 0..K-1, no gaps
+        self.n_clusters_ = int(self.labels_.max()) + 1
+        return self
+
+    def fit_predict(self, features: Mapping[str, np.ndarray]) -> np.ndarray:
+        return self.fit(features).labels_
+
+
+class PosteriorArgmax:
+    """Labels from a model's own cluster posteriors (VaDE): argmax over ``features[key]`` (N, K)."""
+
+    def __init__(self, key: str = "vade_posterior", n_clusters: int | str | None = None, random_state: int = 0):
+        self.key = key
+        self.modalities = (key,)
+        self.n_clusters, self.random_state = n_clusters, random_state  # set by the model; kept for a uniform API
+
+    def fit(self, features: Mapping[str, np.ndarray]) -> "PosteriorArgmax":
+        (posterior,) = _features(features, self.modalities)
+        self.labels_ = np.unique(posterior.argmax(1), return_inverse=True)[1].astype(np.int64)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 

@@ -1,0 +1,161 @@
+"""VaDE (Jiang et al., IJCAI 2017): a VAE whose prior is a Gaussian mixture; cluster = argmax q(c | x).
+
+On audio, visual, or both: with both, each modality has its own encoder/decoder and the latent is the
+concatenation [z_audio, z_visual] under one mixture prior.
+
+The public VaDE code cannot be reproduced without its pretraining step, and results swing with the mixture's
+initialisation, so both are part of this module:
+
+1. epochs < ``pretrain_epochs``: a plain autoencoder (reconstruction of the posterior mean only);
+2. at epoch ``pretrain_epochs``: a diagonal GaussianMixture (scikit-learn, seeded) fitted on the encoded train
+   frames initialises π, μ_c, σ²_c (on rank 0, then broadcast);
+3. afterwards: the VaDE ELBO.
+
+``encode`` returns the latent means under ``"z"`` and the cluster posteriors under ``"vade_posterior"``; the
+clusterer :class:`terrain.clustering.PosteriorArgmax` turns the latter into labels (torch-free).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+from typing import Callable, Sequence
+
+import lightning as L
+import numpy as np
+import torch
+from sklearn.mixture import GaussianMixture
+from torch import nn
+
+from terrain.models.losses import gaussian_recon
+from terrain.models.vae import MODALITY_KEYS, audio_vae_net, visual_vae_net
+
+
+def vade_loss(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, log_pi: torch.Tensor, mu_c: torch.Tensor,
+              logvar_c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The KL part of VaDE's negative ELBO (averaged over the batch), and γ = q(c|x) (batch, K).
+
+    γ is evaluated at the sampled z, as in the paper; the reconstruction term is added by the caller.
+    """
+    log_p_z_c = -0.5 * (math.log(2 * math.pi) + logvar_c[None] + (z[:, None] - mu_c[None]) ** 2 / logvar_c.exp()[None]).sum(-1)
+    log_gamma = torch.log_softmax(log_pi[None] + log_p_z_c, dim=1)
+    gamma = log_gamma.exp()
+    var, var_c = logvar.exp(), logvar_c.exp()
+    # E_q[log p(z|c)] under the Gaussian posterior, weighted by γ
+    e_log_p_z = -0.5 * (gamma * (math.log(2 * math.pi) + logvar_c[None] + var[:, None] / var_c[None]
+                                 + (mu[:, None] - mu_c[None]) ** 2 / var_c[None]).sum(-1)).sum(1)
+    e_log_p_c = (gamma * log_pi[None]).sum(1)
+    e_log_q_z = -0.5 * (math.log(2 * math.pi) + 1 + logvar).sum(1)
+    e_log_q_c = (gamma * log_gamma).sum(1)
+    kl = e_log_q_z + e_log_q_c - e_log_p_z - e_log_p_c
+    return kl.mean(), gamma
+
+
+class VaDE(L.LightningModule):
+    def __init__(self, modalities: Sequence[str] = ("audio",), n_clusters: int = 4, audio: dict | None = None,
+                 visual: dict | None = None, pretrain_epochs: int = 5, optimizer: Callable | None = None,
+                 init_seed: int = 0):
+        super().__init__()
+        self.save_hyperparameters(ignore=["optimizer"])
+        unknown = set(modalities) - set(MODALITY_KEYS)
+        if not modalities or unknown:
+            raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
+        builders = {"audio": lambda: audio_vae_net(**(audio or {})), "visual": lambda: visual_vae_net(**(visual or {}))}
+        self.nets = nn.ModuleDict({m: builders[m]() for m in modalities})
+        dim = sum(net.encoder.mu.out_features for net in self.nets.values())
+        self.log_pi = nn.Parameter(torch.full((n_clusters,), -math.log(n_clusters)))
+        self.mu_c = nn.Parameter(torch.randn(n_clusters, dim) * 0.1)
+        self.logvar_c = nn.Parameter(torch.zeros(n_clusters, dim))
+        self.optimizer_factory = optimizer or partial(torch.optim.Adam, lr=1e-3)
+        self.pretrained = False
+
+    @property
+    def modalities(self) -> tuple[str, ...]:
+        return tuple(self.nets.keys())
+
+    def _encode(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        mus, logvars = zip(*(net.encoder(batch[MODALITY_KEYS[m]]) for m, net in self.nets.items()))
+        return torch.cat(mus, 1), torch.cat(logvars, 1)
+
+    def _recon(self, batch: dict, z: torch.Tensor) -> torch.Tensor:
+        total, start = 0.0, 0
+        for m, net in self.nets.items():
+            d = net.encoder.mu.out_features
+            total = total + gaussian_recon(batch[MODALITY_KEYS[m]], net.decoder(z[:, start:start + d]))
+            start += d
+        return total
+
+    def on_train_epoch_start(self) -> None:
+        if self.current_epoch >= self.hparams.pretrain_epochs and not self.pretrained:
+            self.init_mixture()
+
+    @torch.no_grad()
+    def init_mixture(self) -> None:
+        """Fit a seeded diagonal GMM on the encoded train frames; its parameters initialise the prior."""
+        params = None
+        if self.trainer.is_global_zero:
+            was = self.training
+            self.eval()
+            z = np.concatenate([self._encode({k: v.to(self.device) for k, v in b.items()})[0].cpu().numpy()
+                                for b in self.trainer.datamodule.frames_dataloader("train")])
+            self.train(was)
+            gmm = GaussianMixture(self.hparams.n_clusters, covariance_type="diag", reg_covar=1e-4,
+                                  random_state=self.hparams.init_seed).fit(z)
+            params = (np.log(gmm.weights_), gmm.means_, np.log(gmm.covariances_))
+        params = self.trainer.strategy.broadcast(params, src=0)
+        for p, v in zip((self.log_pi, self.mu_c, self.logvar_c), params):
+            p.data.copy_(torch.as_tensor(v, dtype=p.dtype))
+        self.pretrained = True
+
+    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        mu, logvar = self._encode(batch)
+        n = len(mu)
+        if not self.pretrained:
+            loss = self._recon(batch, mu)  # autoencoder pretraining
+            self.log(f"{stage}/pretrain_recon", loss, on_step=False, on_epoch=True, batch_size=n,
+                     sync_dist=stage != "train")
+        else:
+            z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
+            recon = self._recon(batch, z)
+            kl, _ = vade_loss(z, mu, logvar, torch.log_softmax(self.log_pi, 0), self.mu_c, self.logvar_c)
+            loss = recon + kl
+            self.log(f"{stage}/recon", recon, on_step=False, on_epoch=True, batch_size=n, sync_dist=stage != "train")
+            self.log(f"{stage}/kl", kl, on_step=False, on_epoch=True, batch_size=n, sync_dist=stage != "train")
+        self.log(f"{stage}/loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=n,
+                 sync_dist=stage != "train")
+        return loss
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    @torch.no_grad()
+    def encode(self, batch: dict) -> dict[str, torch.Tensor]:
+        mu, logvar = self._encode(batch)
+        if not self.pretrained:  # before the mixture exists (e.g. an epoch-0 check), posteriors are uniform
+            gamma = torch.full((len(mu), self.hparams.n_clusters), 1.0 / self.hparams.n_clusters, device=mu.device)
+        else:
+            _, gamma = vade_loss(mu, mu, logvar, torch.log_softmax(self.log_pi, 0), self.mu_c, self.logvar_c)
+        return {"z": mu, "vade_posterior": gamma}
+
+    @torch.no_grad()
+    def reconstruct(self, batch: dict, modality: str) -> torch.Tensor:
+        mu, _ = self._encode(batch)
+        start = 0
+        for m, net in self.nets.items():
+            d = net.encoder.mu.out_features
+            if m == modality:
+                return net.decoder(mu[:, start:start + d])
+            start += d
+        raise KeyError(modality)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["vade_pretrained"] = self.pretrained
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        self.pretrained = checkpoint.get("vade_pretrained", False)
+
+    def configure_optimizers(self):
+        return self.optimizer_factory(self.parameters())

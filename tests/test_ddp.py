@@ -1,0 +1,39 @@
+"""Lightning DDP on CPU with 2 processes (gloo): the pseudo-label callback computes once and shares."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path, data_dir, tiny_scene):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "terrain.train", "debug=fast", "trainer=ddp", "trainer.accelerator=cpu",
+           "trainer.devices=2", "baselines=null", f"paths.data_dir={data_dir}", f"hydra.run.dir={run}"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    log = (run / "train.log").read_text()
+    assert log.count("pseudo labels:") == 2  # both ranks installed labels, each after the shared computation
+
+    from terrain.callbacks import encode_split
+    from terrain.clustering import FeatureSwitchingClustering
+    from terrain.datamodules import TerrainDataModule
+    from terrain.models import AudioVisualVAE
+
+    model = AudioVisualVAE.load_from_checkpoint(run / "checkpoints" / "representation.ckpt", weights_only=False)
+    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
+                           cache_dir=str(data_dir / "cache"), progress=False)
+    dm.setup()
+    single = FeatureSwitchingClustering(4, random_state=0).fit_predict(encode_split(model, dm, "train"))
+    ddp = [int(r["pseudo_label"]) for r in csv.DictReader((run / "pseudo_labels.csv").open())]
+    np.testing.assert_array_equal(ddp, single)
