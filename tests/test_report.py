@@ -31,12 +31,15 @@ def test_report_tables(tmp_path, capsys):
     main([str(root)])
     text = (root / "report.md").read_text()
     assert capsys.readouterr().out.strip() == text.strip()
-    assert "| method | SH | GHC | total |" in text
-    assert "| ours | 90.0 | 65.0 ± 7.1 | 77.5 |" in text
-    assert "| audio_em@ours | 80.0 | 45.0 ± 7.1 | 62.5 |" in text
+    assert "| method | SH | GHC | total | paper total |" in text
+    assert "| ours | 90.0 | 65.0 ± 7.1 | 77.5 | 81.0 |" in text
+    assert "| audio_em@ours | 80.0 | 45.0 ± 7.1 | 62.5 | 68.5 |" in text
+    assert "| EM | 62.5* (68.5) | – (24.6) | – (36.1) |" in text
+    assert "| ours | 77.5 (81.0) |  |  |" in text
+    assert (root / "nmi.png").stat().st_size > 1000
     assert "| ours | GHC | Tile | 90.0 ± 0.0 | 80.0 ± 0.0 | 84.0 ± 0.0 | 75.0 ± 7.1 |" in text
     assert "## Failed runs (no metrics.json)" in text and str(root / "3") in text
-    assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total"
+    assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total,paper total"
 
 
 def test_report_on_empty_dir(tmp_path):
