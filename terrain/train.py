@@ -136,7 +136,8 @@ def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float
         log.info("NMI %.1f, test %s; wrote %s", metrics["cluster"].get("nmi", float("nan")),
                  {k: round(v, 1) for k, v in metrics.get("test", {}).items() if isinstance(v, float)},
                  out / "metrics.json")
-    return lookup_metric(metrics, cfg.get("optimized_metric"))
+        return lookup_metric(metrics, cfg.get("optimized_metric"))
+    return float("nan")  # other DDP ranks: the sweeper reads rank 0's value
 
 
 def lookup_metric(metrics: dict, name: str | None) -> float:

@@ -30,9 +30,11 @@ def test_vade_kl_matches_a_monte_carlo_estimate():
     assert gamma.sum().item() == pytest.approx(1.0) and math.isfinite(float(kl))
 
 
-def test_bad_modalities():
+def test_bad_arguments():
     with pytest.raises(ValueError, match="modalities must be a non-empty subset"):
         VaDE(modalities=["lidar"])
+    with pytest.raises(ValueError, match="VaDE needs a fixed cluster count"):
+        VaDE(n_clusters="auto")
 
 
 def test_posterior_argmax_labels():

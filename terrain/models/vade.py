@@ -57,6 +57,9 @@ class VaDE(L.LightningModule):
                  init_seed: int = 0):
         super().__init__()
         self.save_hyperparameters(ignore=["optimizer"])
+        if not isinstance(n_clusters, int) or n_clusters < 1:
+            raise ValueError(f"VaDE needs a fixed cluster count (its mixture size), got n_clusters={n_clusters!r}; "
+                             "clustering.n_clusters=auto is not available for VaDE")
         unknown = set(modalities) - set(MODALITY_KEYS)
         if not modalities or unknown:
             raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
