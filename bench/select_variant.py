@@ -32,6 +32,8 @@ CANDIDATES = {
     "median+smooth15+anchor30+2k": {"scale": "median", "min_sequence_frames": 15, "anchor_frames": 30,
                                     "n_sequence_components": "2k"},
     "no_switch+median+anchor30": {"switching": False, "scale": "median", "anchor_frames": 30},
+    "median+complete": {"scale": "median", "linkage": "complete"},
+    "median+anchor30+complete": {"scale": "median", "anchor_frames": 30, "linkage": "complete"},
 }
 
 

@@ -39,6 +39,7 @@ baselines:
   visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [visual], n_clusters: null}
   audio_visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [audio, visual], n_clusters: null}
   ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, n_clusters: null}
+  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, n_clusters: null}
 
 save_checkpoints: true
 # The value train() returns, for sweepers: any key of metrics.json written with "/" (cluster/nmi, test/accuracy).
