@@ -123,6 +123,7 @@ def train(cfg: DictConfig) -> float:
                                 "test/nmi": scores["nmi"]}, step=trainer.global_step)
                 tb.experiment.add_figure("test/confusion", confusion_figure(scores["confusion"], dm.classes,
                                                                             f"test split of {dm.scene.name}"))
+                tb.experiment.flush()  # logged after fit: Lightning no longer flushes this writer
     return finish(cfg, out, metrics, timings, wall)
 
 

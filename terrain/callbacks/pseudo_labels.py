@@ -19,7 +19,7 @@ import torch
 from lightning.pytorch.loggers import TensorBoardLogger
 
 from terrain.callbacks.figures import timeline_figure
-from terrain.clustering import nmi
+from terrain.clustering import HungarianMap, nmi
 from terrain.io import atomic_path
 
 log = logging.getLogger(__name__)
@@ -131,12 +131,12 @@ class PseudoLabelCallback(L.Callback):
             return
         writer = logger.experiment
         truth = dm.labels("train")
-        rows = {}
-        if truth is not None:
-            rows["ground truth"] = truth
-        rows["pseudo labels"] = result["labels"]
-        if result["audio_labels"] is not None:
-            rows["audio EM sequences"] = result["audio_labels"]
+        rows = {"ground truth": truth} if truth is not None else {}
+        for name, labels in (("pseudo labels", result["labels"]), ("audio EM sequences", result["audio_labels"])):
+            if labels is not None:
+                # colours by the class each cluster maps to on this split, so rows can be compared by eye
+                rows[name] = HungarianMap().fit(truth, labels, dm.num_classes).transform(labels) if truth is not None \
+                    else labels
         writer.add_figure("cluster/timeline", timeline_figure(rows, dm.scene.fps, f"train split of {dm.scene.name}"),
                           global_step=trainer.global_step)
         if not self.log_embeddings:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import lightning as L
+import numpy as np
 import torch
 import torchvision
 from lightning.pytorch.loggers import TensorBoardLogger
@@ -17,9 +18,8 @@ class ReconstructionLogger(L.Callback):
         if trainer.sanity_checking or not trainer.is_global_zero or not isinstance(trainer.logger, TensorBoardLogger):
             return
         dm = trainer.datamodule
-        loader = dm.val_dataloader() or dm.frames_dataloader("train")
-        batch = next(iter(loader))
-        batch = {k: v[: self.n_images].to(pl_module.device) for k, v in batch.items()}
+        picks = np.linspace(0, dm.n_frames("train") - 1, self.n_images).astype(int)  # spread over the whole route
+        batch = {k: v.to(pl_module.device) for k, v in dm.frames_batch("train", picks).items()}
         was_training = pl_module.training
         pl_module.eval()
         writer, step = trainer.logger.experiment, trainer.global_step

@@ -217,6 +217,11 @@ class TerrainDataModule(L.LightningDataModule):
     def predict_dataloader(self) -> DataLoader:
         return self.frames_dataloader("test")
 
+    def frames_batch(self, split: str, indices) -> dict[str, torch.Tensor]:
+        """A batch of the given frames of a split (for figures: e.g. frames spread over the whole split)."""
+        dataset = self._dataset(split, np.asarray(indices, dtype=np.int64))
+        return torch.utils.data.default_collate([dataset[i] for i in range(len(dataset))])
+
     def frames_dataloader(self, split: str) -> DataLoader:
         """Every frame of a split, in time order (for encoding, clustering and evaluation)."""
         return self._loader(self._dataset(split, np.arange(self.n_frames(split))), False, self.eval_batch_size)
