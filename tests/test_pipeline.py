@@ -89,6 +89,35 @@ def test_predict_bad_input(tmp_path):
 
 
 @pytest.mark.slow
+def test_predict_missing_input(ours_run, tmp_path):
+    from terrain.datamodules.scene import SceneFormatError
+    from terrain.predict import predict
+
+    run, _ = ours_run
+    with pytest.raises(SceneFormatError, match=r"no_such.mp4: input missing"):
+        predict(run / "checkpoints" / "classifier.ckpt", tmp_path / "no_such.mp4", tmp_path / "o.csv")
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_backbone_errors(tmp_path):
+    import torch
+
+    from terrain.models.components import build_resnet
+
+    with pytest.raises(ValueError, match="unknown backbone 'vgg16'"):
+        build_resnet("vgg16", 4)
+    with pytest.raises(FileNotFoundError, match=r"w.pt: backbone weights file missing"):
+        build_resnet("resnet18", 4, str(tmp_path / "w.pt"))
+    torch.save({"conv1.weight": torch.zeros(1)}, tmp_path / "bad.pt")
+    with pytest.raises((ValueError, RuntimeError), match=r"bad.pt|size mismatch"):
+        build_resnet("resnet18", 4, str(tmp_path / "bad.pt"))
+    good = build_resnet("resnet18", 10)
+    torch.save(good.state_dict(), tmp_path / "good.pt")
+    net = build_resnet("resnet18", 4, str(tmp_path / "good.pt"))  # a local file of the right shape loads, fc replaced
+    assert net.fc.out_features == 4 and torch.equal(net.conv1.weight, good.conv1.weight)
+
+
+@pytest.mark.slow
 def test_recorded_scene_by_directory_name(tmp_path, tiny_scene):
     """A scene with no conf/scene file, laid out by hand in the documented format, runs by its name."""
     import shutil

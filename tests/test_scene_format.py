@@ -61,6 +61,8 @@ def write_yaml(root: Path, text: str) -> None:
     ("name: x\nfps: -3\nclasses: [A]\n", r"'fps' must be a positive number"),
     ("name: x\nfps: 30\nclasses: [A, A]\n", r"lists a name twice"),
     ("fps: [30\n", r"not valid YAML"),
+    ("- just\n- a list\n", r"expected a mapping with name, fps and classes"),
+    ("fps: 30\nclasses: [A, 3]\n", r"'classes' must be a list of non-empty names"),
 ])
 def test_bad_scene_yaml(tmp_path, text, message):
     root = make_recorded_split(tmp_path / "s", n_frames=30)
@@ -178,6 +180,7 @@ def _write_labels(root: Path, rows: list[str]) -> Path:
     (["frame,label"] + [f"{i},A" for i in range(31)], r"31 label rows but the video has 30 frames"),
     (["frame,label"] + [f"{i},A" for i in range(29)] + ["x,A"], r"line 31: frame 'x' is not an integer"),
     (["frame;label"] + [f"{i};A" for i in range(30)], r"the header must be 'frame,label'"),
+    (["frame,label"] + [f"{i},A" for i in range(29)] + ["29,A,extra"], r"line 31: expected 'frame,label'"),
 ])
 def test_bad_labels(tmp_path, rows, message):
     root = make_recorded_split(tmp_path / "s", n_frames=30)
