@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig
 
 from terrain.datamodules.features import FeatureConfig, crop_resize
-from terrain.datamodules.scene import SceneFormatError, iter_frames, read_scene_info, video_source
+from terrain.datamodules.scene import IMAGE_SUFFIXES, SceneFormatError, iter_frames, read_scene_info, video_source
 from terrain.io import atomic_path
 from terrain.models import TerrainClassifier
 
@@ -33,7 +33,7 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
         raise SceneFormatError(f"{path}: input missing (a video file, a frames/ folder or a scene split directory)")
     if path.is_file():
         return path, None
-    if any(p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff") for p in path.iterdir()):
+    if any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
         return path, None
     fps = read_scene_info(path.parent).fps if (path.parent / "scene.yaml").is_file() else None
     return video_source(path), fps

@@ -174,7 +174,7 @@ def _hash_files(paths: Iterable[Path]) -> list[list]:
 
 
 def cache_key(scene: SceneInfo, split: str, cfg: FeatureConfig) -> str:
-    split_dir = scene.split_dir(split)
+    split_dir = existing_split_dir(scene, split)
     source = video_source(split_dir)
     files = sorted(source.iterdir()) if source.is_dir() else [source]
     payload = {
@@ -187,11 +187,16 @@ def cache_key(scene: SceneInfo, split: str, cfg: FeatureConfig) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Decode and validate one split: (mfcc, images). No caching."""
+def existing_split_dir(scene: SceneInfo, split: str) -> Path:
     split_dir = scene.split_dir(split)
     if not split_dir.is_dir():
         raise SceneFormatError(f"{split_dir}: split directory missing (expected {scene.root}/{{train,test}}/)")
+    return split_dir
+
+
+def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Decode and validate one split: (mfcc, images). No caching."""
+    split_dir = existing_split_dir(scene, split)
     source = video_source(split_dir)
     wav = audio_path(split_dir)
     audio, rate = read_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
@@ -212,8 +217,6 @@ def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_
     if cache_dir is None:
         mfcc, images = extract_split(scene, split, cfg, progress)
     else:
-        if not split_dir.is_dir():
-            raise SceneFormatError(f"{split_dir}: split directory missing (expected {scene.root}/{{train,test}}/)")
         entry = Path(cache_dir) / f"{scene.name}-{split}-{cache_key(scene, split, cfg)[:20]}"
         if not (entry / "meta.json").is_file():
             mfcc, images = extract_split(scene, split, cfg, progress)

@@ -80,13 +80,14 @@ class VaDE(L.LightningModule):
         mus, logvars = zip(*(net.encoder(batch[MODALITY_KEYS[m]]) for m, net in self.nets.items()))
         return torch.cat(mus, 1), torch.cat(logvars, 1)
 
+    def _split(self, z: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The concatenated latent, cut back into each modality's part."""
+        sizes = [net.encoder.mu.out_features for net in self.nets.values()]
+        return dict(zip(self.nets.keys(), torch.split(z, sizes, dim=1)))
+
     def _recon(self, batch: dict, z: torch.Tensor) -> torch.Tensor:
-        total, start = 0.0, 0
-        for m, net in self.nets.items():
-            d = net.encoder.mu.out_features
-            total = total + gaussian_recon(batch[MODALITY_KEYS[m]], net.decoder(z[:, start:start + d]))
-            start += d
-        return total
+        return sum(gaussian_recon(batch[MODALITY_KEYS[m]], self.nets[m].decoder(part))
+                   for m, part in self._split(z).items())
 
     def on_train_epoch_start(self) -> None:
         if self.current_epoch >= self.hparams.pretrain_epochs and not self.pretrained:
@@ -145,14 +146,7 @@ class VaDE(L.LightningModule):
 
     @torch.no_grad()
     def reconstruct(self, batch: dict, modality: str) -> torch.Tensor:
-        mu, _ = self._encode(batch)
-        start = 0
-        for m, net in self.nets.items():
-            d = net.encoder.mu.out_features
-            if m == modality:
-                return net.decoder(mu[:, start:start + d])
-            start += d
-        raise KeyError(modality)
+        return self.nets[modality].decoder(self._split(self._encode(batch)[0])[modality])
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["vade_pretrained"] = self.pretrained
