@@ -42,5 +42,8 @@ baselines:
   ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, n_clusters: null}
 
 save_checkpoints: true
+# torch's intra-op threads per run; null = torch's default (every core). Parallel sweeps on one machine:
+# hydra/launcher=local threads=1 (n_jobs x threads <= cores).
+threads: null
 # The value train() returns, for sweepers: any key of metrics.json written with "/" (cluster/nmi, test/accuracy).
 optimized_metric: cluster/nmi

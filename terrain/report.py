@@ -1,4 +1,4 @@
-"""`python -m terrain.report <run or multirun dir> [--out DIR]`: aggregate every metrics.json below a directory.
+"""`python -m terrain.report DIR [DIR ...] [--out DIR]`: aggregate every metrics.json below one or more directories.
 
 Tables (Markdown on stdout and in ``<out>/report.md``, CSV beside it), mean ± std over seeds:
 
@@ -6,20 +6,26 @@ Tables (Markdown on stdout and in ``<out>/report.md``, CSV beside it), mean ± s
   ``experiment`` name; baselines scored on the same latents inside a run appear as ``<name>@<experiment>``.
 * Feature × clustering (Table II): totals of audio / visual / audio-visual × K-means / EM / VaDE, beside the
   paper's numbers.
-* Test accuracy and per-class precision / recall / F1 per scene and method (Table III), where runs have them.
+* Test accuracy and macro F1 per scene × method, and per-class precision / recall / F1 per scene and method
+  (Table III), where runs have them.
 * ``nmi.png``: a bar chart of the total NMI per method.
 
 Runs that started but wrote no metrics.json (a ``.hydra`` folder without it) are listed as failed, not dropped.
+Several directories (sweeps run apart, e.g. the ``ours`` runs and the VaDE runs) make one report; a run of the same
+experiment, scene and seed found twice is an error, since it would count twice in the mean.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import statistics
 from collections import defaultdict
 from pathlib import Path
+
+from terrain.io import atomic_path, atomic_write_text
 
 SCENE_ORDER = ["SH", "NSH", "WH", "GHC", "Garden", "Playground", "Parking"]
 # The paper's totals (Kurobe et al., Tables I and II), NMI x 100.
@@ -30,18 +36,29 @@ FEATURES = {"audio": "audio", "visual": "visual", "audio_visual": "audio-visual"
 CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 
 
-def collect(root: Path) -> tuple[list[dict], list[Path]]:
+def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
+    """(run directory, metrics) of every finished run below ``root``, and the runs without metrics.json."""
     runs, failed = [], []
     for hydra_dir in sorted(root.rglob(".hydra")):
         run = hydra_dir.parent
         path = run / "metrics.json"
         if path.is_file():
-            runs.append(json.loads(path.read_text()))
+            runs.append((run, json.loads(path.read_text())))
         else:
             failed.append(run)
     if not runs and (root / "metrics.json").is_file():
-        runs.append(json.loads((root / "metrics.json").read_text()))
+        runs.append((root, json.loads((root / "metrics.json").read_text())))
     return runs, failed
+
+
+def check_unique(runs: list[tuple[Path, dict]]) -> None:
+    seen: dict[tuple, Path] = {}
+    for run, r in runs:
+        key = (r["experiment"], r["scene"], r["seed"])
+        if key in seen:
+            raise SystemExit(f"{run}: experiment={key[0]} scene={key[1]} seed={key[2]} is also in {seen[key]}; "
+                             "report those directories separately")
+        seen[key] = run
 
 
 def _fmt(values: list[float]) -> str:
@@ -115,6 +132,9 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
             for cls, s in r["test"]["per_class"].items():
                 for k in ("precision", "recall", "f1"):
                     per_class[(r["experiment"], r["scene"], cls)][k].append(s[k])
+        lines += _per_scene_table(test_runs, scenes, "accuracy", "Test accuracy (%)", tables, "test_accuracy")
+        lines += _per_scene_table(test_runs, scenes, "macro_f1", "Test macro F1 (%)", tables, "test_macro_f1")
+        lines += ["### Per class", ""]
         t3 = [["method", "scene", "class", "precision", "recall", "F1", "accuracy"]]
         for (exp, scene, cls), s in sorted(per_class.items(), key=lambda kv: (kv[0][0], scenes.index(kv[0][1]))):
             t3.append([exp, scene, cls, _fmt(s["precision"]), _fmt(s["recall"]), _fmt(s["f1"]),
@@ -124,6 +144,25 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
     if failed:
         lines += ["", "## Failed runs (no metrics.json)", ""] + [f"- `{p}`" for p in failed]
     return "\n".join(lines) + "\n", tables
+
+
+def _per_scene_table(runs: list[dict], scenes: list[str], key: str, title: str, tables: dict,
+                     name: str) -> list[str]:
+    """method × scene table of one test metric (mean ± std over seeds) with the mean over scenes."""
+    values: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        if key in r["test"]:
+            values[r["experiment"]][r["scene"]].append(r["test"][key])
+    if not values:
+        return []
+    cols = [s for s in scenes if any(s in v for v in values.values())]
+    table = [["method", *cols, "mean"]]
+    for m in sorted(values):
+        means = [statistics.fmean(values[m][s]) for s in cols if values[m].get(s)]
+        total = f"{statistics.fmean(means):.1f}" if len(means) == len(cols) else "–"
+        table.append([m, *[_fmt(values[m].get(s, [])) for s in cols], total])
+    tables[name] = table
+    return [f"### {title}", ""] + _markdown(table) + [""]
 
 
 def _bar_chart(totals: dict[str, float], path: Path) -> None:
@@ -138,7 +177,8 @@ def _bar_chart(totals: dict[str, float], path: Path) -> None:
     ax.set_xlabel("NMI x 100 (mean over scenes and seeds)")
     ax.set_xlim(0, 100)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
 
@@ -149,21 +189,30 @@ def _markdown(table: list[list[str]]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("root", type=Path, help="a run or multirun directory (searched recursively)")
-    ap.add_argument("--out", type=Path, default=None, help="where report.md and *.csv go (default: root)")
+    ap.add_argument("roots", type=Path, nargs="+", help="run or multirun directories (searched recursively)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where report.md, *.csv and nmi.png go (default: the directory, if only one is given)")
     args = ap.parse_args(argv)
-    if not args.root.is_dir():
-        raise SystemExit(f"{args.root}: not a directory")
-    runs, failed = collect(args.root)
-    if not runs:
-        raise SystemExit(f"{args.root}: no metrics.json found" + (f" ({len(failed)} failed runs)" if failed else ""))
-    out = args.out or args.root
+    runs, failed = [], []
+    for root in args.roots:
+        if not root.is_dir():
+            raise SystemExit(f"{root}: not a directory")
+        found, dead = collect(root)
+        if not found:
+            raise SystemExit(f"{root}: no metrics.json found" + (f" ({len(dead)} failed runs)" if dead else ""))
+        runs += found
+        failed += dead
+    if args.out is None and len(args.roots) > 1:
+        raise SystemExit("several directories given: say where the report goes with --out")
+    check_unique(runs)
+    out = args.out or args.roots[0]
     out.mkdir(parents=True, exist_ok=True)
-    text, tables = render(runs, failed, out / "nmi.png")
-    (out / "report.md").write_text(text)
+    text, tables = render([r for _, r in runs], failed, out / "nmi.png")
+    atomic_write_text(out / "report.md", text)
     for name, table in tables.items():
-        with (out / f"{name}.csv").open("w", newline="") as f:
-            csv.writer(f).writerows(table)
+        buf = io.StringIO()
+        csv.writer(buf).writerows(table)
+        atomic_write_text(out / f"{name}.csv", buf.getvalue())
     print(text)
 
 

@@ -156,6 +156,8 @@ def lookup_metric(metrics: dict, name: str | None) -> float:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> float:
     torch.set_float32_matmul_precision("high")
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
     return train(cfg)
 
 

@@ -17,7 +17,7 @@ def write_run(root: Path, num: int, experiment: str, scene: str, seed: int, nmi:
     metrics = {"experiment": experiment, "scene": scene, "seed": seed,
                "cluster": {"nmi": nmi, **{f"nmi_{k}": v for k, v in baselines.items()}}}
     if accuracy is not None:
-        metrics["test"] = {"accuracy": accuracy, "per_class": {
+        metrics["test"] = {"accuracy": accuracy, "macro_f1": accuracy - 10, "per_class": {
             "Tile": {"precision": 90.0, "recall": 80.0, "f1": 84.0, "support": 10}}}
     (run / "metrics.json").write_text(json.dumps(metrics))
 
@@ -38,6 +38,9 @@ def test_report_tables(tmp_path, capsys):
     assert "| ours | 77.5 (81.0) |  |  |" in text
     assert (root / "nmi.png").stat().st_size > 1000
     assert "| ours | GHC | Tile | 90.0 ± 0.0 | 80.0 ± 0.0 | 84.0 ± 0.0 | 75.0 ± 7.1 |" in text
+    assert "| method | GHC | mean |" in text and "| ours | 75.0 ± 7.1 | 75.0 |" in text  # test accuracy
+    assert "| ours | 65.0 ± 7.1 | 65.0 |" in text  # macro F1
+    assert (root / "test_accuracy.csv").read_text().splitlines()[1] == "ours,75.0 ± 7.1,75.0"
     assert "## Failed runs (no metrics.json)" in text and str(root / "3") in text
     assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total,paper total"
 
@@ -45,3 +48,28 @@ def test_report_tables(tmp_path, capsys):
 def test_report_on_empty_dir(tmp_path):
     with pytest.raises(SystemExit, match="no metrics.json found"):
         main([str(tmp_path)])
+
+
+def test_report_merges_directories(tmp_path):
+    write_run(tmp_path / "ours_sweep", 0, "ours", "GHC", 0, 60.0, {"audio_em": 50.0})
+    write_run(tmp_path / "vade_sweep", 0, "audio_visual_vade", "GHC", 0, 40.0, {})
+    with pytest.raises(SystemExit, match="several directories given: say where the report goes with --out"):
+        main([str(tmp_path / "ours_sweep"), str(tmp_path / "vade_sweep")])
+    out = tmp_path / "tables"
+    main([str(tmp_path / "ours_sweep"), str(tmp_path / "vade_sweep"), "--out", str(out)])
+    text = (out / "report.md").read_text()
+    assert "| audio_visual_vade | 40.0 | 40.0 | 45.2 |" in text
+    assert "| VaDE | – (56.9) | – (21.7) | 40.0 (45.2) |" in text
+    assert "| ours | 60.0 | 60.0 | 81.0 |" in text
+
+
+def test_report_refuses_a_run_counted_twice(tmp_path):
+    write_run(tmp_path / "a", 0, "ours", "GHC", 0, 60.0, {})
+    write_run(tmp_path / "b", 0, "ours", "GHC", 0, 61.0, {})
+    with pytest.raises(SystemExit, match=r"experiment=ours scene=GHC seed=0 is also in .*a[/\\]0; report those"):
+        main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "out")])
+
+
+def test_report_on_missing_dir(tmp_path):
+    with pytest.raises(SystemExit, match="nowhere: not a directory"):
+        main([str(tmp_path / "nowhere")])

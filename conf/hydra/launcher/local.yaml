@@ -1,5 +1,5 @@
 # Parallel local sweeps through joblib: python -m terrain.train -m hydra/launcher=local ...
-# Each job runs torch with its own threads: on a small machine keep n_jobs * threads <= cores.
+# Each job runs torch with its own threads: keep n_jobs x threads <= cores, e.g. hydra/launcher=local threads=1.
 defaults:
   - joblib
 
