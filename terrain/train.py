@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -48,6 +49,8 @@ def train(cfg: DictConfig) -> float:
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
+    log.info("experiment %s, scene %s, seed %d: pid %d, %d torch threads -> %s", cfg.experiment_name,
+             cfg.data.scene.name, cfg.seed, os.getpid(), torch.get_num_threads(), out)
     timings: dict[str, float] = {}
     wall = time.perf_counter()
 
@@ -153,7 +156,11 @@ def lookup_metric(metrics: dict, name: str | None) -> float:
     return float(node)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+# An absolute path, so that Hydra finds conf/ also when main is imported from terrain.train (see below).
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="train")
 def main(cfg: DictConfig) -> float:
     torch.set_float32_matmul_precision("high")
     if cfg.get("threads"):
@@ -162,4 +169,8 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    main()
+    # Run the importable terrain.train.main, not this __main__ copy: process launchers (joblib, submitit) then
+    # pickle the task by reference, not by value with every global it touches (some torch objects do not pickle).
+    from terrain.train import main as task
+
+    task()

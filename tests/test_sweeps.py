@@ -47,3 +47,17 @@ def test_optuna_study_maximises_the_runs_nmi(tmp_path, data_dir, tiny_scene):
     result = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
     assert result["best_value"] == pytest.approx(max(nmis))
     assert set(result["best_params"]) == set(optuna_choices())
+
+
+@pytest.mark.slow
+def test_joblib_launcher_runs_jobs_in_parallel_processes(tmp_path, data_dir, tiny_scene):
+    sweep = tmp_path / "joblib"
+    cmd = [sys.executable, "-m", "terrain.train", "-m", "hydra/launcher=local", "threads=1", "debug=fast",
+           "seed=0,1", "baselines=null", f"paths.data_dir={data_dir}", f"hydra.sweep.dir={sweep}"]
+    proc = subprocess.run(cmd, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = [json.loads((sweep / str(i) / "metrics.json").read_text()) for i in range(2)]
+    assert [r["seed"] for r in runs] == [0, 1]
+    pids = {int(re.search(r"pid (\d+)", (sweep / str(i) / "train.log").read_text()).group(1)) for i in range(2)}
+    assert len(pids) == 2 and os.getpid() not in pids  # two worker processes, not the launcher's
