@@ -8,7 +8,7 @@ Tables (Markdown on stdout and in ``<out>/report.md``, CSV beside it), mean ± s
   paper's numbers.
 * Test accuracy and macro F1 per scene × method, and per-class precision / recall / F1 per scene and method
   (Table III), where runs have them.
-* ``nmi.png``: a bar chart of the total NMI per method.
+* ``nmi.png``: a bar chart of the total NMI per method; ``runs.csv``: one row per run (NMI, baselines, test scores).
 
 Runs that started but wrote no metrics.json (a ``.hydra`` folder without it) are listed as failed, not dropped.
 Several directories (sweeps run apart, e.g. the ``ours`` runs and the VaDE runs) make one report; a run of the same
@@ -213,7 +213,27 @@ def main(argv: list[str] | None = None) -> None:
         buf = io.StringIO()
         csv.writer(buf).writerows(table)
         atomic_write_text(out / f"{name}.csv", buf.getvalue())
+    atomic_write_text(out / "runs.csv", _runs_csv(runs))
     print(text)
+
+
+def _num(value: float | None) -> str:
+    return "" if value is None else f"{value:.2f}"
+
+
+def _runs_csv(runs: list[tuple[Path, dict]]) -> str:
+    """One row per run: what it was, its NMI and each same-latent baseline's, its test scores, where it lies."""
+    baselines = sorted({k[4:] for _, r in runs for k in r["cluster"] if k.startswith("nmi_")})
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["experiment", "scene", "seed", "nmi", "n_sequences", *(f"nmi_{b}" for b in baselines),
+                "test_accuracy", "test_macro_f1", "run"])
+    for run, r in sorted(runs, key=lambda x: (x[1]["experiment"], x[1]["scene"], x[1]["seed"])):
+        c, t = r["cluster"], r.get("test", {})
+        w.writerow([r["experiment"], r["scene"], r["seed"], _num(c.get("nmi")),
+                    "" if c.get("n_sequences") is None else int(c["n_sequences"]),
+                    *(_num(c.get(f"nmi_{b}")) for b in baselines), _num(t.get("accuracy")), _num(t.get("macro_f1")), run])
+    return buf.getvalue()
 
 
 if __name__ == "__main__":

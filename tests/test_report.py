@@ -43,6 +43,9 @@ def test_report_tables(tmp_path, capsys):
     assert (root / "test_accuracy.csv").read_text().splitlines()[1] == "ours,75.0 ± 7.1,75.0"
     assert "## Failed runs (no metrics.json)" in text and str(root / "3") in text
     assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total,paper total"
+    rows = (root / "runs.csv").read_text().splitlines()
+    assert rows[0] == "experiment,scene,seed,nmi,n_sequences,nmi_audio_em,test_accuracy,test_macro_f1,run"
+    assert rows[1] == f"ours,GHC,0,60.00,,50.00,70.00,60.00,{root / '0'}" and len(rows) == 4
 
 
 def test_report_on_empty_dir(tmp_path):
