@@ -28,10 +28,12 @@ from pathlib import Path
 from terrain.io import atomic_path, atomic_write_text
 
 SCENE_ORDER = ["SH", "NSH", "WH", "GHC", "Garden", "Playground", "Parking"]
-# The paper's totals (Kurobe et al., Tables I and II), NMI x 100.
-PAPER_TOTAL = {"ours": 81.0, "ours_no_switch": 50.6, "audio_em": 68.5, "visual_em": 24.6, "audio_visual_em": 36.1,
-               "audio_kmeans": 63.7, "visual_kmeans": 22.1, "audio_visual_kmeans": 33.3, "audio_vade": 56.9,
-               "visual_vade": 21.7, "audio_visual_vade": 45.2}
+# The paper's totals (Kurobe et al.), NMI x 100: Table II (feature x clustering ablation) for every row, and
+# Table I where it lists the method. The two tables disagree on audio-visual VaDE (50.6 in I, 45.2 in II).
+PAPER_TABLE_II = {"ours": 81.0, "ours_no_switch": 50.6, "audio_em": 68.5, "visual_em": 24.6,
+                  "audio_visual_em": 36.1, "audio_kmeans": 63.7, "visual_kmeans": 22.1, "audio_visual_kmeans": 33.3,
+                  "audio_vade": 56.9, "visual_vade": 21.7, "audio_visual_vade": 45.2}
+PAPER_TABLE_I = {**PAPER_TABLE_II, "audio_visual_vade": 50.6}
 FEATURES = {"audio": "audio", "visual": "visual", "audio_visual": "audio-visual"}
 CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 
@@ -98,12 +100,13 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
         if len(means) == len(scenes):
             totals[m] = statistics.fmean(means)  # mean of scene means
         row.append(f"{totals[m]:.1f}" if m in totals else "–")
-        paper = PAPER_TOTAL.get(m.split("@")[0])
+        paper = PAPER_TABLE_I.get(m.split("@")[0])
         row.append(f"{paper:.1f}" if paper is not None else "")
         table.append(row)
     lines += _markdown(table)
     lines += ["", "`name@experiment`: the baseline fitted on the latents of that experiment's run "
-              "(same representation, same seed); a bare name is its own experiment.", ""]
+              "(same representation, same seed); a bare name is its own experiment. `paper total`: the paper's Table I "
+              "where it lists the method, else its Table II (they differ for audio-visual VaDE: 50.6 and 45.2).", ""]
     lines += ["## Feature × clustering (total NMI; paper in parentheses)", ""]
     t2 = [["clustering", *FEATURES.values()]]
     for ck, cname in CLUSTERINGS.items():
@@ -112,12 +115,12 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
             name = f"{fk}_{ck}"
             got = totals.get(name, totals.get(f"{name}@ours"))
             mark = "" if name in totals else "*" if got is not None else ""
-            row.append(f"{got:.1f}{mark} ({PAPER_TOTAL[name]:.1f})" if got is not None else f"– ({PAPER_TOTAL[name]:.1f})")
+            row.append(f"{got:.1f}{mark} ({PAPER_TABLE_II[name]:.1f})" if got is not None else f"– ({PAPER_TABLE_II[name]:.1f})")
         t2.append(row)
     for name, label in (("ours_no_switch", "ours w/o switching"), ("ours", "ours")):
         got = totals.get(name, totals.get(f"{name}@ours"))
         mark = "" if name in totals else "*" if got is not None else ""
-        t2.append([label, (f"{got:.1f}{mark}" if got is not None else "–") + f" ({PAPER_TOTAL[name]:.1f})", "", ""])
+        t2.append([label, (f"{got:.1f}{mark}" if got is not None else "–") + f" ({PAPER_TABLE_II[name]:.1f})", "", ""])
     lines += _markdown(t2) + ["", "\\* fitted on the latents of the `ours` runs (no run of its own)."]
     tables = {"nmi": table, "ablation": t2}
     if totals:

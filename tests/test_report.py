@@ -61,7 +61,7 @@ def test_report_merges_directories(tmp_path):
     out = tmp_path / "tables"
     main([str(tmp_path / "ours_sweep"), str(tmp_path / "vade_sweep"), "--out", str(out)])
     text = (out / "report.md").read_text()
-    assert "| audio_visual_vade | 40.0 | 40.0 | 45.2 |" in text
+    assert "| audio_visual_vade | 40.0 | 40.0 | 50.6 |" in text  # the paper's Table I; its Table II says 45.2
     assert "| VaDE | – (56.9) | – (21.7) | 40.0 (45.2) |" in text
     assert "| ours | 60.0 | 60.0 | 81.0 |" in text
 
