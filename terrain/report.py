@@ -78,7 +78,8 @@ def nmi_table(runs: list[dict]) -> tuple[list[str], list[str], dict]:
         if "nmi" in cluster:
             values[exp][scene].append(cluster["nmi"])
         for key, v in cluster.items():
-            if key.startswith("nmi_"):
+            # a baseline that is the run's own clustering (audio_em@audio_em) repeats the bare row: left out
+            if key.startswith("nmi_") and not (key[4:] == exp and v == cluster.get("nmi")):
                 values[f"{key[4:]}@{exp}"][scene].append(v)
     scenes = sorted({s for m in values.values() for s in m},
                     key=lambda s: (SCENE_ORDER.index(s) if s in SCENE_ORDER else len(SCENE_ORDER), s))

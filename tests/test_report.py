@@ -55,7 +55,7 @@ def test_report_on_empty_dir(tmp_path):
 
 def test_report_merges_directories(tmp_path):
     write_run(tmp_path / "ours_sweep", 0, "ours", "GHC", 0, 60.0, {"audio_em": 50.0})
-    write_run(tmp_path / "vade_sweep", 0, "audio_visual_vade", "GHC", 0, 40.0, {})
+    write_run(tmp_path / "vade_sweep", 0, "audio_visual_vade", "GHC", 0, 40.0, {"audio_visual_vade": 40.0})
     with pytest.raises(SystemExit, match="several directories given: say where the report goes with --out"):
         main([str(tmp_path / "ours_sweep"), str(tmp_path / "vade_sweep")])
     out = tmp_path / "tables"
@@ -64,6 +64,7 @@ def test_report_merges_directories(tmp_path):
     assert "| audio_visual_vade | 40.0 | 40.0 | 50.6 |" in text  # the paper's Table I; its Table II says 45.2
     assert "| VaDE | – (56.9) | – (21.7) | 40.0 (45.2) |" in text
     assert "| ours | 60.0 | 60.0 | 81.0 |" in text
+    assert "audio_visual_vade@audio_visual_vade" not in text  # the run's own clustering, already the bare row
 
 
 def test_report_refuses_a_run_counted_twice(tmp_path):
