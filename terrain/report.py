@@ -136,8 +136,11 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
             for cls, s in r["test"]["per_class"].items():
                 for k in ("precision", "recall", "f1"):
                     per_class[(r["experiment"], r["scene"], cls)][k].append(s[k])
-        lines += _per_scene_table(test_runs, scenes, "accuracy", "Test accuracy (%)", tables, "test_accuracy")
-        lines += _per_scene_table(test_runs, scenes, "macro_f1", "Test macro F1 (%)", tables, "test_macro_f1")
+        for key, title in (("accuracy", "Test accuracy (%)"), ("macro_f1", "Test macro F1 (%)")):
+            table = _per_scene_table(test_runs, scenes, key)
+            if table:
+                tables[f"test_{key}"] = table
+                lines += [f"### {title}", ""] + _markdown(table) + [""]
         lines += ["### Per class", ""]
         t3 = [["method", "scene", "class", "precision", "recall", "F1", "accuracy"]]
         for (exp, scene, cls), s in sorted(per_class.items(), key=lambda kv: (kv[0][0], scenes.index(kv[0][1]))):
@@ -150,9 +153,8 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
     return "\n".join(lines) + "\n", tables
 
 
-def _per_scene_table(runs: list[dict], scenes: list[str], key: str, title: str, tables: dict,
-                     name: str) -> list[str]:
-    """method × scene table of one test metric (mean ± std over seeds) with the mean over scenes."""
+def _per_scene_table(runs: list[dict], scenes: list[str], key: str) -> list[list[str]]:
+    """method × scene table of one test metric (mean ± std over seeds) with the mean over scenes; [] if none."""
     values: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         if key in r["test"]:
@@ -165,8 +167,7 @@ def _per_scene_table(runs: list[dict], scenes: list[str], key: str, title: str, 
         means = [statistics.fmean(values[m][s]) for s in cols if values[m].get(s)]
         total = f"{statistics.fmean(means):.1f}" if len(means) == len(cols) else "–"
         table.append([m, *[_fmt(values[m].get(s, [])) for s in cols], total])
-    tables[name] = table
-    return [f"### {title}", ""] + _markdown(table) + [""]
+    return table
 
 
 def _bar_chart(totals: dict[str, float], path: Path) -> None:
@@ -197,6 +198,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=None,
                     help="where report.md, *.csv and nmi.png go (default: the directory, if only one is given)")
     args = ap.parse_args(argv)
+    if args.out is None and len(args.roots) > 1:
+        raise SystemExit("several directories given: say where the report goes with --out")
     runs, failed = [], []
     for root in args.roots:
         if not root.is_dir():
@@ -206,8 +209,6 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"{root}: no metrics.json found" + (f" ({len(dead)} failed runs)" if dead else ""))
         runs += found
         failed += dead
-    if args.out is None and len(args.roots) > 1:
-        raise SystemExit("several directories given: say where the report goes with --out")
     check_unique(runs)
     out = args.out or args.roots[0]
     out.mkdir(parents=True, exist_ok=True)
