@@ -37,8 +37,14 @@ def _load(run: Path):
     return metrics, dm, model
 
 
-def _spreads(mus: list[np.ndarray], stds: list[np.ndarray]) -> tuple[float, float]:
-    """Mean over dimensions of the std of the posterior means over frames, and the mean posterior std."""
+def _spreads(dm, encoder) -> tuple[float, float]:
+    """Encode the train split with ``encoder(batch) -> (mu, logvar)``: the mean over dimensions of the std of the
+    posterior means over frames, and the mean posterior std."""
+    mus, stds = [], []
+    for batch in dm.frames_dataloader("train"):
+        mu, logvar = encoder(batch)
+        mus.append(mu.numpy())
+        stds.append(torch.exp(0.5 * logvar).numpy())
     return float(np.concatenate(mus).std(0).mean()), float(np.concatenate(stds).mean())
 
 
@@ -49,24 +55,14 @@ def diagnose(run: Path) -> list[dict]:
     base = {"experiment": metrics["experiment"], "scene": metrics["scene"], "seed": metrics["seed"],
             "nmi": metrics["cluster"]["nmi"]}
     if isinstance(model, VaDE):
-        mus, stds, found = [], [], []
-        for batch in dm.frames_dataloader("train"):
-            mu, logvar = model._encode(batch)
-            mus.append(mu.numpy())
-            stds.append(torch.exp(0.5 * logvar).numpy())
-            found.append(model.encode(batch)["vade_posterior"].argmax(1).numpy())
-        spread, sigma = _spreads(mus, stds)
+        spread, sigma = _spreads(dm, model._encode)
+        found = [model.encode(batch)["vade_posterior"].argmax(1).numpy() for batch in dm.frames_dataloader("train")]
         pi = torch.softmax(model.log_pi, 0).numpy()
         return [{**base, "asked": len(pi), "found": len(np.unique(np.concatenate(found))), "pi": pi,
                  "spread": spread, "sigma": sigma, "sigma_c": torch.exp(0.5 * model.logvar_c).mean().item()}]
     records = []
     for modality, net in model.nets.items():
-        mus, stds = [], []
-        for batch in dm.frames_dataloader("train"):
-            mu, logvar = net.encoder(batch[MODALITY_KEYS[modality]])
-            mus.append(mu.numpy())
-            stds.append(torch.exp(0.5 * logvar).numpy())
-        spread, sigma = _spreads(mus, stds)
+        spread, sigma = _spreads(dm, lambda batch, net=net, key=MODALITY_KEYS[modality]: net.encoder(batch[key]))
         records.append({**base, "experiment": f"{metrics['experiment']} ({modality} VAE)", "asked": None,
                         "found": None, "pi": None, "spread": spread, "sigma": sigma, "sigma_c": None})
     return records
