@@ -11,7 +11,7 @@ import pytest
 os.environ.setdefault("OMP_NUM_THREADS", "2")
 
 from terrain.datamodules.scene import write_scene_info, write_split  # noqa: E402
-from terrain.datamodules.synthetic import generate_scene  # noqa: E402
+from terrain.synthetic import generate_scene  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -23,7 +23,7 @@ def data_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def tiny_scene(data_dir) -> Path:
     """The tiny synthetic GHC scene (240 train / 150 test frames) where `scene=GHC` with size tiny looks for it."""
-    from terrain.datamodules.synthetic import synthetic_scene_dir
+    from terrain.synthetic import synthetic_scene_dir
 
     return generate_scene(synthetic_scene_dir(data_dir, "GHC", "tiny", 0), "GHC", size="tiny", seed=0)
 

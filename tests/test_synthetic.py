@@ -9,7 +9,7 @@ import pytest
 
 from terrain.datamodules.features import FeatureConfig, mfcc_per_frame, load_split_features
 from terrain.datamodules.scene import iter_frames, read_scene_info
-from terrain.datamodules.synthetic import (AUDIO_RATE, CLASS_LIBRARY, FPS, SCENE_CLASSES, generate_scene,
+from terrain.synthetic import (AUDIO_RATE, CLASS_LIBRARY, FPS, SCENE_CLASSES, generate_scene,
                                            simulate_split)
 
 

@@ -1,4 +1,4 @@
-# Synthetic stand-in for the paper's WH scene (classes in terrain/datamodules/synthetic.py: SCENE_CLASSES).
+# Synthetic stand-in for the paper's WH scene (classes in terrain/synthetic/library.py: SCENE_CLASSES).
 # Written on first use to ${paths.data_dir}/synthetic/WH_<size>_seed<seed>/ in the recorded-scene format.
 name: WH
 synthetic:

@@ -26,7 +26,6 @@ from torch.utils.data import DataLoader, Dataset
 
 from terrain.datamodules.features import FeatureConfig, SplitFeatures, load_split_features
 from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info
-from terrain.datamodules.synthetic import generate_scene, synthetic_scene_dir
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +38,9 @@ def resolve_scene_dir(name: str, data_dir: str | Path, synthetic: Mapping[str, A
     ``<data_dir>/synthetic/<name>_<size>_seed<seed>``.
     """
     if synthetic:
+        # imported here: the simulator writes scenes with this package's scene format, so it imports us
+        from terrain.synthetic import generate_scene, synthetic_scene_dir
+
         size, seed = synthetic.get("size", "default"), int(synthetic.get("seed", 0))
         scene_dir = synthetic_scene_dir(data_dir, name, size, seed)
         if not (scene_dir / "scene.yaml").is_file():

@@ -1,0 +1,91 @@
+"""The scene writer: one split's route, audio and frames from one seed, written in the recorded-scene format."""
+
+from __future__ import annotations
+
+import logging
+import zlib
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from terrain.datamodules.scene import SPLITS, write_scene_info, write_split
+from terrain.io import atomic_directory
+from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
+from terrain.synthetic.looks import render_frames
+from terrain.synthetic.route import AUDIO_RATE, CAMERA_NEAR_M, FPS, FRAME_H, M_PER_PX, make_route
+from terrain.synthetic.sounds import synthesize_audio
+
+log = logging.getLogger(__name__)
+
+GENERATOR_VERSION = 1
+
+# frames per split, and the range of segment lengths in metres
+SIZES = {
+    "tiny": {"train": 240, "test": 150, "segment_m": (1.5, 3.0)},
+    "default": {"train": 2700, "test": 1350, "segment_m": (4.0, 12.0)},
+    "paper": {"train": 8000, "test": 8000, "segment_m": (4.0, 14.0)},
+}
+
+
+def synthetic_scene_dir(data_dir: str | Path, name: str, size: str = "default", seed: int = 0) -> Path:
+    return Path(data_dir) / "synthetic" / f"{name}_{size}_seed{seed}"
+
+
+def simulate_split(class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float], seed: int,
+                   scene_name: str, split: str, layout: list[dict] | None = None, speed: float | None = None):
+    """(route, audio, iterator of (frame, segment at the image centre)) for one split, all from one seed."""
+    ss = np.random.SeedSequence([seed, zlib.crc32(scene_name.encode()), SPLITS.index(split), GENERATOR_VERSION])
+    rng = np.random.default_rng(ss)
+    classes = [CLASS_LIBRARY[c] for c in class_names]
+    route = make_route(rng, classes, n_frames, segment_m, layout, speed)
+    audio = synthesize_audio(np.random.default_rng(ss.spawn(1)[0]), classes, route)
+    return route, audio, render_frames(rng, classes, route)
+
+
+def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float],
+                   seed: int, scene_name: str, split: str, as_frames_folder: bool = False) -> None:
+    route, audio, rendered = simulate_split(class_names, n_frames, segment_m, seed, scene_name, split)
+    labels: list[str] = []
+
+    def frames():
+        for frame, segment in tqdm(rendered, total=n_frames, desc=f"render {scene_name}/{split}", unit="fr",
+                                   leave=False):
+            labels.append(class_names[route.segments[segment].cls])
+            yield frame
+
+    # labels fill while the frames are written; write_split reads them afterwards
+    write_split(split_dir, frames(), audio, AUDIO_RATE, FPS, labels=labels, as_frames_folder=as_frames_folder)
+
+
+def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed: int = 0,
+                   classes: tuple[str, ...] | None = None, frames: dict[str, int] | None = None,
+                   as_frames_folder: bool = False) -> Path:
+    """Write a synthetic scene (both splits) to ``scene_dir`` atomically; returns ``scene_dir``.
+
+    ``name`` selects the class list of one of the paper's scenes unless ``classes`` is given.
+    """
+    scene_dir = Path(scene_dir)
+    if (scene_dir / "scene.yaml").is_file():
+        return scene_dir
+    if size not in SIZES:
+        raise ValueError(f"unknown synthetic size {size!r}; choose one of {sorted(SIZES)}")
+    if classes is None:
+        if name not in SCENE_CLASSES:
+            raise ValueError(f"no class list for synthetic scene {name!r}; known: {sorted(SCENE_CLASSES)}")
+        classes = SCENE_CLASSES[name]
+    unknown = [c for c in classes if c not in CLASS_LIBRARY]
+    if unknown:
+        raise ValueError(f"no synthetic model for classes {unknown}; known: {sorted(CLASS_LIBRARY)}")
+    counts = {s: (frames or {}).get(s, SIZES[size][s]) for s in SPLITS}
+    log.info("generating synthetic scene %s (%s, seed %d) in %s", name, size, seed, scene_dir)
+    with atomic_directory(scene_dir) as tmp:
+        for split in SPLITS:
+            generate_split(tmp / split, tuple(classes), counts[split], SIZES[size]["segment_m"], seed, name, split,
+                           as_frames_folder)
+        write_scene_info(tmp, name, FPS, classes, extra={
+            "synthetic": {"generator_version": GENERATOR_VERSION, "size": size, "seed": seed, "frames": counts,
+                          "audio_rate": AUDIO_RATE, "camera_lead_m": CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2,
+                          "labels": "terrain at the image centre"},
+        })
+    return scene_dir
