@@ -7,7 +7,7 @@ out=$(mktemp -d)
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader || true
 start=$(date +%s)
 $PY -m terrain.train experiment=ours scene=GHC scene_size=paper trainer=gpu \
-    data.num_workers=8 data.batch_size=128 stages.representation.frame_stride=1 stages.classifier.frame_stride=1 \
+    data.num_workers=8 data.batch_size=128 data.frame_stride.representation=1 data.frame_stride.classifier=1 \
     stages.representation.max_epochs=30 stages.classifier.max_epochs=10 \
     paths.log_dir="$out" trainer.enable_progress_bar=false "$@"
 echo "wall: $(( $(date +%s) - start )) s"

@@ -42,7 +42,7 @@ def main() -> None:
             trainer.strategy.connect(model)
             ckpt = tmp / f"{backbone}.ckpt"
             trainer.save_checkpoint(ckpt)
-            fps = [predict(ckpt, tmp / "clip" / "video.mp4", tmp / "out.csv")["frames_per_s"]
+            fps = [predict(ckpt, tmp / "clip" / "video.mp4", tmp / "out.csv", progress=False)["frames_per_s"]
                    for _ in range(args.repeats)]
             results[backbone] = statistics.median(fps)
     print(f"torch threads: {torch.get_num_threads()}; frames: {args.frames}; repeats: {args.repeats}")

@@ -45,7 +45,7 @@ def main(roots: list[str]) -> None:
             cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])  # resolved at run time
             dm = instantiate(cfg.data, progress=False)
             dm.setup()
-            model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=False)
+            model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
             features = encode_split(model, dm, "train")
             k = dm.num_classes
             row = []

@@ -24,7 +24,7 @@ from hydra.utils import get_class, instantiate
 from omegaconf import OmegaConf
 
 from terrain.models import VaDE
-from terrain.models.vae import MODALITY_KEYS
+from terrain.models.representation import MODALITY_KEYS
 
 
 def _load(run: Path):
@@ -33,7 +33,7 @@ def _load(run: Path):
     dm = instantiate(cfg.data, progress=False)
     dm.setup()
     model = get_class(cfg.model.representation._target_).load_from_checkpoint(
-        run / "checkpoints" / "representation.ckpt", weights_only=False, map_location="cpu").eval()
+        run / "checkpoints" / "representation.ckpt", weights_only=True, map_location="cpu").eval()
     return metrics, dm, model
 
 

@@ -9,5 +9,5 @@ ckpt_path: ???
 input: ???
 output: ${paths.output_dir}/predictions.csv
 batch_size: 64
-device: cpu
+accelerator: cpu   # cpu | gpu | auto (Lightning)
 threads: null

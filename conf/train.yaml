@@ -20,26 +20,25 @@ seed: 0
 # Size of the synthetic scenes: tiny | default (the CPU main job) | paper (about 8,000 frames per split, GPUs).
 scene_size: default
 
-# Per-stage training lengths and frame thinning (neighbouring frames at 30 fps are near duplicates).
+# Per-stage training lengths (each stage's frame thinning is data.frame_stride).
 stages:
   representation:
     max_epochs: 15
-    frame_stride: 2
   classifier:
     max_epochs: 4
-    frame_stride: 3
 
 # Baselines scored on the same latents as the configured clustering, logged as cluster/nmi_<name> (they never
-# become pseudo labels). Those needing a modality the representation lacks are skipped. `baselines={}` turns off.
+# become pseudo labels). Those needing feature keys the representation lacks are listed in metrics.json's
+# skipped_baselines. `baselines=null` turns them off. n_clusters: null = the scene's class count.
 baselines:
-  audio_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [audio], n_clusters: null}
-  visual_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [visual], n_clusters: null}
-  audio_visual_em: {_target_: terrain.clustering.FrameClustering, method: em, modalities: [audio, visual], n_clusters: null}
-  audio_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [audio], n_clusters: null}
-  visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [visual], n_clusters: null}
-  audio_visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, modalities: [audio, visual], n_clusters: null}
-  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, n_clusters: null}
-  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, n_clusters: null}
+  audio_em: {_target_: terrain.clustering.FrameClustering, method: em, feature_keys: [audio], n_clusters: null, random_state: "${seed}"}
+  visual_em: {_target_: terrain.clustering.FrameClustering, method: em, feature_keys: [visual], n_clusters: null, random_state: "${seed}"}
+  audio_visual_em: {_target_: terrain.clustering.FrameClustering, method: em, feature_keys: [audio, visual], n_clusters: null, random_state: "${seed}"}
+  audio_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [audio], n_clusters: null, random_state: "${seed}"}
+  visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [visual], n_clusters: null, random_state: "${seed}"}
+  audio_visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [audio, visual], n_clusters: null, random_state: "${seed}"}
+  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, n_clusters: null, random_state: "${seed}"}
+  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, n_clusters: null, random_state: "${seed}"}
 
 save_checkpoints: true
 # torch's intra-op threads per run; null = torch's default (every core). Parallel sweeps on one machine:

@@ -1,21 +1,42 @@
-"""Camera-only inference shared by evaluation and predict: class probabilities for every frame."""
+"""Batched inference inside a fit (encoding every train frame for clustering, VaDE's mixture initialisation,
+reconstruction figures): the one place that switches a module to eval mode and back.
+
+Outside a fit, inference goes through Lightning's loops instead: the Table III test is ``trainer.test`` (the
+classifier's ``test_step``), ``terrain.predict`` is ``trainer.predict`` (its ``predict_step``). Those loops cannot
+run from inside ``Trainer.fit``'s callbacks and hooks, hence this helper.
+"""
 
 from __future__ import annotations
 
+import contextlib
+from typing import Callable, Iterable, Iterator
+
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
-from tqdm.auto import tqdm
 
 
-@torch.no_grad()
-def predict_probs(model: torch.nn.Module, loader: DataLoader, device: torch.device | str = "cpu",
-                  progress: bool = True) -> np.ndarray:
-    """Softmax outputs (N, K) over a loader of dict batches with an ``image`` key, in loader order."""
-    was_training = model.training
-    model.eval().to(device)
-    out = []
-    for batch in tqdm(loader, desc="predict", unit="batch", disable=not progress, leave=False):
-        out.append(torch.softmax(model(batch["image"].to(device)), dim=1).float().cpu().numpy())
-    model.train(was_training)
-    return np.concatenate(out)
+@contextlib.contextmanager
+def evaluating(module: torch.nn.Module) -> Iterator[torch.nn.Module]:
+    """Eval mode and no gradients inside the block; the module's previous mode afterwards."""
+    was_training = module.training
+    module.eval()
+    try:
+        with torch.no_grad():
+            yield module
+    finally:
+        module.train(was_training)
+
+
+def map_batches(module: torch.nn.Module, batches: Iterable[dict[str, torch.Tensor]],
+                fn: Callable[[dict[str, torch.Tensor]], dict[str, torch.Tensor]],
+                device: torch.device | str | None = None) -> dict[str, np.ndarray]:
+    """``fn`` over dict batches moved to the module's device, in eval mode; each output key's rows concatenated
+    (float32 numpy, in batch order)."""
+    device = device if device is not None else next(module.parameters()).device
+    chunks: dict[str, list[np.ndarray]] = {}
+    with evaluating(module):
+        for batch in batches:
+            out = fn({k: v.to(device) for k, v in batch.items()})
+            for key, value in out.items():
+                chunks.setdefault(key, []).append(value.float().cpu().numpy())
+    return {key: np.concatenate(parts) for key, parts in chunks.items()}

@@ -1,30 +1,33 @@
 """`python -m terrain.predict ckpt_path=<classifier.ckpt> input=<video | frames/ | scene split dir>`
 
-Camera only, as on the robot: every frame is cropped and normalised as in training (the parameters travel in the
-checkpoint), classified, and written as ``frame,label,cluster,confidence`` to ``output`` (atomically). Reports
-frames per second, decoding included.
+Camera only, as on the robot: every frame is prepared as in training (the checkpoint's ImagePreprocessing),
+classified by Lightning's predict loop (``TerrainClassifier.predict_step``), and written as
+``frame,label,cluster,confidence`` to ``output`` (atomically). Reports frames per second, decoding included.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import logging
+import pickle
 import time
 from pathlib import Path
 from typing import Iterator
 
 import hydra
+import lightning as L
 import numpy as np
 import torch
 from omegaconf import DictConfig
+from torch.utils.data import DataLoader, IterableDataset
 
-from terrain.datamodules.features import FeatureConfig, crop_resize
+from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import IMAGE_SUFFIXES, SceneFormatError, iter_frames, read_scene_info, video_source
 from terrain.io import atomic_path
+from terrain.log import RankedLogger
 from terrain.models import TerrainClassifier
 
-log = logging.getLogger(__name__)
+log = RankedLogger(__name__)
 
 
 def frame_source(path: Path) -> tuple[Path, float | None]:
@@ -39,52 +42,51 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
     return video_source(path), fps
 
 
-def batches(frames: Iterator[np.ndarray], cfg: FeatureConfig, mean: torch.Tensor, std: torch.Tensor, size: int,
-            source: Path) -> Iterator[torch.Tensor]:
-    buf = []
-    for frame in frames:
-        buf.append(crop_resize(frame, cfg, source))
-        if len(buf) == size:
-            yield _to_tensor(buf, mean, std)
-            buf = []
-    if buf:
-        yield _to_tensor(buf, mean, std)
+class CameraFrames(IterableDataset):
+    """Frames of a video or frames folder, decoded lazily and prepared as in training: {"image", "index"}."""
+
+    def __init__(self, source: Path, fps: float | None, preprocessing: ImagePreprocessing):
+        self.source, self.fps, self.preprocessing = source, fps, preprocessing
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        for i, frame in enumerate(iter_frames(self.source, self.fps)):
+            yield {"image": self.preprocessing.normalise(self.preprocessing.crop(frame, self.source)),
+                   "index": torch.tensor(i, dtype=torch.long)}
 
 
-def _to_tensor(buf: list[np.ndarray], mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
-    x = torch.from_numpy(np.stack(buf)).permute(0, 3, 1, 2).float().div_(255.0)
-    return (x - mean) / std
-
-
-@torch.no_grad()
-def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, batch_size: int = 64,
-            device: str = "cpu") -> dict:
-    ckpt_path = Path(ckpt_path)
+def load_classifier(ckpt_path: Path, map_location: str = "cpu") -> TerrainClassifier:
+    """A classifier checkpoint written by terrain.train, loaded with ``weights_only=True``: tensors and plain
+    containers only, so a file that would run code when unpickled is refused before anything runs."""
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"{ckpt_path}: checkpoint missing")
-    model = TerrainClassifier.load_from_checkpoint(ckpt_path, map_location=device, weights_only=False)
-    model.eval()
-    prep = model.hparams.get("preprocessing")
-    if not prep:
+    try:
+        model = TerrainClassifier.load_from_checkpoint(ckpt_path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise ValueError(f"{ckpt_path}: refused: not a checkpoint of plain tensors and containers as terrain.train "
+                         f"writes them ({str(err).splitlines()[-1][:200]})") from err
+    if not model.hparams.get("preprocessing"):
         raise ValueError(f"{ckpt_path}: the checkpoint has no preprocessing parameters (trained by terrain.train?)")
-    cfg = FeatureConfig(crop_size=prep["crop_size"], image_size=prep["image_size"])
-    mean = torch.tensor(prep["image_mean"]).view(1, 3, 1, 1)
-    std = torch.tensor(prep["image_std"]).view(1, 3, 1, 1)
+    return model
+
+
+def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, batch_size: int = 64,
+            accelerator: str = "cpu", progress: bool = True) -> dict:
+    ckpt_path = Path(ckpt_path)
+    model = load_classifier(ckpt_path)
+    prep = ImagePreprocessing.from_dict(model.hparams.preprocessing)
     source, fps = frame_source(Path(input_path))
-    rows = []
+    trainer = L.Trainer(accelerator=accelerator, devices=1, logger=False, enable_checkpointing=False,
+                        enable_model_summary=False, enable_progress_bar=progress)
     start = time.perf_counter()
-    for x in batches(iter_frames(source, fps), cfg, mean, std, batch_size, source):
-        probs = torch.softmax(model(x.to(device)), dim=1).cpu().numpy()
-        rows.extend(probs)
+    batches = trainer.predict(model, DataLoader(CameraFrames(source, fps, prep), batch_size=batch_size))
     seconds = time.perf_counter() - start
-    probs = np.stack(rows)
+    probs = torch.cat([b["probs"] for b in batches]).float().numpy()
     names = model.cluster_names
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["frame", "label", "cluster", "confidence"])
-    for i, p in enumerate(probs):
-        k = int(p.argmax())
-        w.writerow([i, names[k], k, f"{p[k]:.4f}"])
+    for i, k in enumerate(np.argmax(probs, axis=1)):
+        w.writerow([i, names[k], int(k), f"{probs[i, k]:.4f}"])
     with atomic_path(output) as tmp:
         tmp.write_text(buf.getvalue())
     summary = {"frames": len(probs), "seconds": seconds, "frames_per_s": len(probs) / seconds, "output": str(output)}
@@ -95,7 +97,7 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
 @hydra.main(version_base="1.3", config_path="../conf", config_name="predict")
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(cfg.get("threads") or torch.get_num_threads())
-    summary = predict(cfg.ckpt_path, cfg.input, cfg.output, cfg.batch_size, cfg.device)
+    summary = predict(cfg.ckpt_path, cfg.input, cfg.output, cfg.batch_size, cfg.accelerator)
     print(f"{summary['frames']} frames, {summary['frames_per_s']:.1f} frames/s -> {summary['output']}")
 
 

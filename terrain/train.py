@@ -10,8 +10,6 @@ Everything lands in the Hydra run directory: metrics.json, pseudo_labels.csv, ch
 
 from __future__ import annotations
 
-import json
-import logging
 import os
 import time
 from pathlib import Path
@@ -19,18 +17,17 @@ from typing import Any
 
 import hydra
 import lightning as L
-import numpy as np
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
+from terrain.callbacks import PseudoLabelCallback, PseudoLabels
 from terrain.callbacks.figures import confusion_figure
-from terrain.clustering import HungarianMap, classification_scores, nmi
-from terrain.inference import predict_probs
 from terrain.io import atomic_write_json
+from terrain.log import RankedLogger
 
-log = logging.getLogger(__name__)
+log = RankedLogger(__name__)
 
 
 def make_trainer(cfg: DictConfig, stage: str, callbacks: list[L.Callback]) -> L.Trainer:
@@ -38,10 +35,6 @@ def make_trainer(cfg: DictConfig, stage: str, callbacks: list[L.Callback]) -> L.
     return instantiate(cfg.trainer, max_epochs=cfg.stages[stage].max_epochs, callbacks=callbacks,
                        logger=loggers or False, default_root_dir=cfg.paths.output_dir,
                        enable_checkpointing=False)  # checkpoints are saved explicitly at the end of each stage
-
-
-def resolve_n_clusters(value: Any, datamodule) -> int | str:
-    return datamodule.num_classes if value is None else value
 
 
 def train(cfg: DictConfig) -> float:
@@ -60,73 +53,57 @@ def train(cfg: DictConfig) -> float:
     dm.setup()
     timings["features_s"] = time.perf_counter() - t
 
-    # -- stage 1: representation + pseudo labels ----------------------------------------------------------
+    # -- stage 1: representation -> pseudo labels ----------------------------------------------------------
     t = time.perf_counter()
-    n_clusters = resolve_n_clusters(cfg.clustering.n_clusters, dm)
-    clusterer = instantiate(cfg.clustering, n_clusters=n_clusters, random_state=cfg.seed, _convert_="all")
-    baselines = {name: instantiate(c, n_clusters=resolve_n_clusters(c.get("n_clusters"), dm), random_state=cfg.seed,
-                                   _convert_="all")
-                 for name, c in (cfg.get("baselines") or {}).items()}
-    pseudo_cb = instantiate(cfg.callbacks.pseudo_labels, clusterer=clusterer, baselines=baselines)
-    extra = [instantiate(c) for k, c in cfg.callbacks.items() if k != "pseudo_labels"]
-    # a representation that clusters by itself (VaDE) is told the cluster count the clustering uses
-    sized = {"n_clusters": n_clusters} if "n_clusters" in cfg.model.representation else {}
-    representation = instantiate(cfg.model.representation, **sized)
-    dm.frame_stride = cfg.stages.representation.frame_stride
-    trainer = make_trainer(cfg, "representation", [pseudo_cb, *extra])
+    callbacks = {name: instantiate(c, _convert_="all") for name, c in cfg.callbacks.items()}
+    pseudo_cb = callbacks["pseudo_labels"]
+    if not isinstance(pseudo_cb, PseudoLabelCallback):
+        raise TypeError(f"callbacks.pseudo_labels must be a PseudoLabelCallback, got {type(pseudo_cb).__name__}")
+    rep_cfg = cfg.model.representation
+    # a representation that clusters by itself (VaDE) has a mixture size; null = the scene's class count
+    sized = {"n_clusters": dm.num_classes} if "n_clusters" in rep_cfg and rep_cfg.n_clusters is None else {}
+    representation = instantiate(rep_cfg, _convert_="all", **sized)
+    trainer = make_trainer(cfg, "representation", list(callbacks.values()))
     trainer.fit(representation, datamodule=dm)
-    timings["representation_s"] = time.perf_counter() - t - pseudo_cb.result["seconds"]
-    timings["clustering_s"] = pseudo_cb.result["seconds"]
-    pseudo = pseudo_cb.result["labels"]
-    truth = dm.labels("train")
+    result: PseudoLabels = pseudo_cb.result
+    timings["representation_s"] = time.perf_counter() - t - result.seconds
+    timings["clustering_s"] = result.seconds
     metrics: dict[str, Any] = {
         "experiment": cfg.experiment_name, "scene": dm.scene.name, "seed": int(cfg.seed),
         "classes": list(dm.classes), "n_train_frames": dm.n_frames("train"), "n_test_frames": dm.n_frames("test"),
-        "cluster": {k.split("/", 1)[1]: v for k, v in pseudo_cb.result["metrics"].items()},
+        "cluster": dict(result.metrics), "skipped_baselines": list(result.skipped_baselines),
     }
-    hmap = None
-    cluster_names = None
-    if truth is not None:
-        hmap = HungarianMap().fit(truth, pseudo, dm.num_classes)
-        cluster_names = [dm.classes[c] for c in hmap.mapping_]
-        metrics["cluster"]["mapped_accuracy"] = 100.0 * float((hmap.transform(pseudo) == truth).mean())
-        metrics["cluster_to_class"] = cluster_names
-    if cfg.save_checkpoints:
-        trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt")
+    if result.class_map is not None:
+        metrics["cluster_to_class"] = [dm.classes[c] for c in result.cluster_to_class()]
+    if cfg.save_checkpoints:  # weights_only=False: optimizer and loop states too; every file loads with weights_only=True
+        trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt", weights_only=False)
 
     if cfg.stages.classifier.max_epochs <= 0:  # pseudo labels only (NMI sweeps)
         return finish(cfg, out, metrics, timings, wall)
 
     # -- stage 2: camera-only classifier on pseudo labels --------------------------------------------------
     t = time.perf_counter()
-    classifier = instantiate(cfg.model.classifier, num_classes=dm.num_pseudo_classes, cluster_names=cluster_names,
-                             preprocessing=dm.image_preprocessing)
-    dm.frame_stride = cfg.stages.classifier.frame_stride
+    dm.install_pseudo_labels(result.labels)
+    classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
+                             class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
+                             preprocessing=dm.preprocessing.to_dict())
     trainer = make_trainer(cfg, "classifier", [])
     trainer.fit(classifier, datamodule=dm)
     timings["classifier_s"] = time.perf_counter() - t
     if cfg.save_checkpoints:
-        trainer.save_checkpoint(out / "checkpoints" / "classifier.ckpt")
+        trainer.save_checkpoint(out / "checkpoints" / "classifier.ckpt", weights_only=False)
 
-    # -- test: camera only ---------------------------------------------------------------------------------
-    if trainer.is_global_zero:
+    # -- test: camera only, the paper's Table III -----------------------------------------------------------
+    if dm.labels("test") is not None and result.class_map is not None:
         t = time.perf_counter()
-        probs = predict_probs(classifier, dm.frames_dataloader("test"), classifier.device)
+        trainer.test(classifier, datamodule=dm, verbose=False)
         timings["test_s"] = time.perf_counter() - t
-        test_truth = dm.labels("test")
-        pred_clusters = probs.argmax(1)
-        metrics["test"] = {"frames_per_s": len(probs) / timings["test_s"]}
-        if test_truth is not None and hmap is not None:
-            scores = classification_scores(test_truth, hmap.transform(pred_clusters), dm.classes)
-            scores["nmi"] = nmi(test_truth, pred_clusters)
-            metrics["test"].update(scores)
-            tb = next((lg for lg in trainer.loggers if isinstance(lg, L.pytorch.loggers.TensorBoardLogger)), None)
-            if tb is not None:
-                tb.log_metrics({"test/accuracy": scores["accuracy"], "test/macro_f1": scores["macro_f1"],
-                                "test/nmi": scores["nmi"]}, step=trainer.global_step)
-                tb.experiment.add_figure("test/confusion", confusion_figure(scores["confusion"], dm.classes,
-                                                                            f"test split of {dm.scene.name}"))
-                tb.experiment.flush()  # logged after fit: Lightning no longer flushes this writer
+        metrics["test"] = {**classifier.test_scores, "frames_per_s": dm.n_frames("test") / timings["test_s"]}
+        tb = next((lg for lg in trainer.loggers if isinstance(lg, L.pytorch.loggers.TensorBoardLogger)), None)
+        if tb is not None and trainer.is_global_zero:
+            tb.experiment.add_figure("test/confusion", confusion_figure(metrics["test"]["confusion"], dm.classes,
+                                                                        f"test split of {dm.scene.name}"))
+            tb.experiment.flush()  # logged after the loop: Lightning no longer flushes this writer
     return finish(cfg, out, metrics, timings, wall)
 
 

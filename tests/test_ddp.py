@@ -30,7 +30,7 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path, data_d
     from terrain.datamodules import TerrainDataModule
     from terrain.models import AudioVisualVAE
 
-    model = AudioVisualVAE.load_from_checkpoint(run / "checkpoints" / "representation.ckpt", weights_only=False)
+    model = AudioVisualVAE.load_from_checkpoint(run / "checkpoints" / "representation.ckpt", weights_only=True)
     dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
                            cache_dir=str(data_dir / "cache"), progress=False)
     dm.setup()

@@ -1,5 +1,7 @@
 pseudo_labels:
   _target_: terrain.callbacks.PseudoLabelCallback
+  clusterer: ${clustering}   # makes the pseudo labels
+  baselines: ${baselines}    # scored on the same latents (cluster/nmi_<name>); never become labels
   output_dir: ${paths.output_dir}
   every_n_epochs: 5        # also cluster mid-training, only to log cluster/nmi as the VAEs learn
   log_embeddings: true

@@ -1,7 +1,8 @@
-# Baseline: EM on each frame's latent features (modalities: [audio], [visual] or [audio, visual] concatenated).
+# Baseline: EM on each frame's latent features (feature_keys: [audio], [visual] or [audio, visual] concatenated).
 _target_: terrain.clustering.FrameClustering
 method: em
-modalities: [audio]
+feature_keys: [audio]
 n_clusters: null
 covariance_type: full
 max_clusters: 10
+random_state: ${seed}

@@ -1,6 +1,7 @@
-# Baseline: K-means on each frame's latent features (modalities: [audio], [visual] or [audio, visual]).
+# Baseline: K-means on each frame's latent features (feature_keys: [audio], [visual] or [audio, visual]).
 _target_: terrain.clustering.FrameClustering
 method: kmeans
-modalities: [audio]
+feature_keys: [audio]
 n_clusters: null
 max_clusters: 10
+random_state: ${seed}

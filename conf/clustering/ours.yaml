@@ -9,3 +9,4 @@ scale: none
 min_sequence_frames: 1  # EM runs shorter than this are merged into a neighbour (1 = off)
 anchor_frames: 0        # sequences shorter than this join the nearest long one after clustering (0 = off)
 max_clusters: 10
+random_state: ${seed}

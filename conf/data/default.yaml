@@ -16,6 +16,11 @@ features:
 batch_size: 64
 eval_batch_size: 256
 num_workers: 0
-frame_stride: 1          # set per stage from ${stages}
+# Each fitting stage trains on every n-th frame of the fit block (neighbouring frames at 30 fps are near duplicates);
+# the stage is the one the fitted LightningModule declares (its `stage` attribute). Encoding, clustering and the
+# test always use every frame.
+frame_stride:
+  representation: 2
+  classifier: 3
 val_fraction: 0.1
 pin_memory: false

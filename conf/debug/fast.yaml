@@ -7,11 +7,12 @@ scene_size: tiny
 stages:
   representation:
     max_epochs: 1
-    frame_stride: 4
   classifier:
     max_epochs: 1
-    frame_stride: 8
 data:
+  frame_stride:
+    representation: 4
+    classifier: 8
   batch_size: 16
   eval_batch_size: 64
 callbacks:

@@ -6,4 +6,4 @@ defaults:
 
 experiment_name: audio_kmeans
 clustering:
-  modalities: [audio]
+  feature_keys: [audio]

@@ -6,4 +6,4 @@ defaults:
 
 experiment_name: audio_visual_em
 clustering:
-  modalities: [audio, visual]
+  feature_keys: [audio, visual]

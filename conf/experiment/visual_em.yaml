@@ -6,4 +6,4 @@ defaults:
 
 experiment_name: visual_em
 clustering:
-  modalities: [visual]
+  feature_keys: [visual]

@@ -6,4 +6,4 @@ defaults:
 
 experiment_name: visual_kmeans
 clustering:
-  modalities: [visual]
+  feature_keys: [visual]

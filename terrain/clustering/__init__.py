@@ -7,12 +7,12 @@ into the clusterers the configs name; ``metrics`` evaluates.
 from terrain.clustering.affinity import concat_distance, pairwise_distances, switching_distance
 from terrain.clustering.agglomerative import agglomerate, weighted_silhouette
 from terrain.clustering.estimators import FeatureSwitchingClustering, FrameClustering, PosteriorArgmax
-from terrain.clustering.metrics import HungarianMap, classification_scores, nmi
+from terrain.clustering.metrics import HungarianMap, nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_bounds, sequence_ids, sequence_means
 
 __all__ = [
     "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
-    "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "classification_scores", "nmi", "fit_gmm",
+    "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means",
 ]

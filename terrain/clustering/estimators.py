@@ -1,6 +1,9 @@
-"""The clusterers the pipeline configures: scikit-learn-like (parameters in __init__, fit -> labels_).
+"""The clusterers the pipeline configures, as scikit-learn estimators (``get_params`` / ``set_params`` / ``clone``
+work; ``fit`` validates; ``fit_predict`` comes from :class:`~sklearn.base.ClusterMixin`).
 
-``fit`` takes a mapping of per-frame latent features, ``{"audio": (N, da), "visual": (N, dv)}``, in time order.
+``X`` is a mapping of per-frame latent features in time order, keyed by *feature key*: ``{"audio": (N, da),
+"visual": (N, dv)}`` from the VAEs, ``{"vade_posterior": (N, K)}`` from VaDE. Each estimator names the keys it needs
+in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a representation does not produce.
 """
 
 from __future__ import annotations
@@ -8,6 +11,7 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClusterMixin
 
 from terrain.clustering._validation import as_features
 from terrain.clustering.affinity import SCALES, concat_distance, switching_distance
@@ -15,57 +19,109 @@ from terrain.clustering.agglomerative import LINKAGES, agglomerate
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_ids, sequence_means
 
-MODALITIES = ("audio", "visual")
+LATENT_KEYS = ("audio", "visual")
 
 
-def _check_n_clusters(n_clusters) -> None:
+def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
+    if n_clusters is None:
+        raise ValueError(f"{name} is None: give a positive int or 'auto' (the training pipeline replaces None by "
+                         "the scene's class count before fitting)")
     if n_clusters != "auto" and not (isinstance(n_clusters, (int, np.integer)) and n_clusters >= 1):
-        raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
+        raise ValueError(f"{name} must be a positive int or 'auto', got {n_clusters!r}")
 
 
-def _features(features: Mapping[str, np.ndarray], modalities: Sequence[str]) -> list[np.ndarray]:
-    missing = [m for m in modalities if m not in features]
+def _features(X: Mapping[str, np.ndarray], keys: Sequence[str]) -> list[np.ndarray]:
+    if not isinstance(X, Mapping):
+        raise TypeError(f"X must be a mapping of feature key -> (n_frames, n_features) array, got {type(X).__name__}")
+    missing = [k for k in keys if k not in X]
     if missing:
-        raise ValueError(f"features lack modalities {missing}; got {sorted(features)}")
-    arrays = [as_features(features[m], f"features[{m!r}]") for m in modalities]
+        raise ValueError(f"X lacks feature keys {missing}; got {sorted(X)}")
+    arrays = [as_features(X[k], f"X[{k!r}]") for k in keys]
     if len({len(a) for a in arrays}) != 1:
-        raise ValueError(f"modalities have different frame counts: {[len(a) for a in arrays]}")
+        raise ValueError(f"feature keys {list(keys)} have different frame counts: {[len(a) for a in arrays]}")
     return arrays
 
 
-class FeatureSwitchingClustering:
+def _dense(labels: np.ndarray) -> np.ndarray:
+    """Cluster ids 0..K-1 with no gaps, in order of first appearance of each sorted id."""
+    return np.unique(labels, return_inverse=True)[1].astype(np.int64)
+
+
+class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     """The paper's method: EM on z_audio per frame, sequences = runs of equal label (eq. 1), sequence means of
     z_audio and z_visual (eq. 2), affinity min(audio, visual) distance (eq. 3), agglomerative clustering, and the
     sequence labels given back to the frames.
 
-    switching=False is the paper's "w/o feature switching" (Euclidean distance on [za, zv]).
-    scale="median" (not in the paper) normalises each modality's distances by their median before combining.
-    min_sequence_frames > 1 (not in the paper) merges EM flicker shorter than that into its neighbours.
-    anchor_frames > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative
-    step; shorter ones (stops, chatter, flicker) then join the cluster they are closest to on average, so that an
-    outlier sequence cannot take a cluster of its own.
+    Parameters
+    ----------
+    n_clusters : int or "auto"
+        Terrain types; ``"auto"`` picks 2..``max_clusters`` by frame-weighted silhouette.
+    n_sequence_components : int, "auto" or None
+        EM components for sequence detection (eq. 1); None = ``n_clusters``, ``"auto"`` = by BIC.
+    covariance_type : str
+        Of the sequence EM (scikit-learn's GaussianMixture).
+    linkage : {"average", "complete", "single"}
+        Of the agglomerative step on the precomputed eq. 3 matrix.
+    switching : bool
+        False is the paper's "w/o feature switching" (Euclidean distance on [za, zv]).
+    scale : {"none", "median"}
+        "median" (not in the paper) divides each modality's distances by their median before combining them.
+    min_sequence_frames : int
+        > 1 (not in the paper): EM runs shorter than this are merged into a neighbour (flicker filter).
+    anchor_frames : int
+        > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative step; shorter
+        ones (stops, chatter, flicker) join the cluster they are closest to on average, so that an outlier
+        sequence cannot take a cluster of its own.
+    max_clusters : int
+        Upper bound for the ``"auto"`` counts.
+    random_state : int
+        Seeds the sequence EM.
+
+    Attributes
+    ----------
+    labels_ : ndarray of shape (n_frames,)
+        Pseudo label of every frame, 0..n_clusters_-1.
+    audio_labels_ : ndarray of shape (n_frames,)
+        EM component of every frame (before flicker filtering).
+    sequence_ids_ : ndarray of shape (n_frames,)
+        Sequence index of every frame, 0..n_sequences_-1 in time order.
+    sequence_labels_ : ndarray of shape (n_sequences_,)
+        Cluster of every sequence.
+    n_sequences_ : int
+        Number of sequences.
+    n_clusters_ : int
+        Number of clusters found.
     """
 
-    modalities = ("audio", "visual")
+    feature_keys = LATENT_KEYS
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
                  min_sequence_frames: int = 1, anchor_frames: int = 0, max_clusters: int = 10,
                  random_state: int = 0):
-        _check_n_clusters(n_clusters)
-        if n_sequence_components is not None:
-            _check_n_clusters(n_sequence_components)
-        if linkage not in LINKAGES:
-            raise ValueError(f"linkage must be one of {LINKAGES}, got {linkage!r}")
-        if scale not in SCALES:
-            raise ValueError(f"scale must be one of {SCALES}, got {scale!r}")
-        self.n_clusters, self.n_sequence_components = n_clusters, n_sequence_components
-        self.covariance_type, self.linkage, self.switching, self.scale = covariance_type, linkage, switching, scale
-        self.min_sequence_frames, self.max_clusters, self.random_state = min_sequence_frames, max_clusters, random_state
+        self.n_clusters = n_clusters
+        self.n_sequence_components = n_sequence_components
+        self.covariance_type = covariance_type
+        self.linkage = linkage
+        self.switching = switching
+        self.scale = scale
+        self.min_sequence_frames = min_sequence_frames
         self.anchor_frames = anchor_frames
+        self.max_clusters = max_clusters
+        self.random_state = random_state
 
-    def fit(self, features: Mapping[str, np.ndarray]) -> "FeatureSwitchingClustering":
-        za, zv = _features(features, self.modalities)
+    def _validate(self) -> None:
+        _check_n_clusters(self.n_clusters)
+        if self.n_sequence_components is not None:
+            _check_n_clusters(self.n_sequence_components, "n_sequence_components")
+        if self.linkage not in LINKAGES:
+            raise ValueError(f"linkage must be one of {LINKAGES}, got {self.linkage!r}")
+        if self.scale not in SCALES:
+            raise ValueError(f"scale must be one of {SCALES}, got {self.scale!r}")
+
+    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FeatureSwitchingClustering":
+        self._validate()
+        za, zv = _features(X, self.feature_keys)
         components = self.n_sequence_components or self.n_clusters
         self.audio_labels_ = fit_gmm(za, components, self.covariance_type, self.random_state, self.max_clusters)
         smoothed = merge_short_sequences(self.audio_labels_, self.min_sequence_frames)
@@ -89,53 +145,83 @@ class FeatureSwitchingClustering:
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 
-    def fit_predict(self, features: Mapping[str, np.ndarray]) -> np.ndarray:
-        return self.fit(features).labels_
 
+class FrameClustering(ClusterMixin, BaseEstimator):
+    """Baselines: EM or K-means on each frame's latent features, of one modality or several concatenated.
 
-class FrameClustering:
-    """Baselines: EM or K-means on each frame's latent features, of one modality or both concatenated."""
+    Parameters
+    ----------
+    method : {"em", "kmeans"}
+    feature_keys : sequence of {"audio", "visual"}
+        Which latents; several are concatenated per frame.
+    n_clusters : int or "auto"
+        ``"auto"``: by BIC (EM) or silhouette (K-means) over 1..``max_clusters``.
+    covariance_type : str
+        Of the EM (scikit-learn's GaussianMixture).
+    max_clusters : int
+    random_state : int
+
+    Attributes
+    ----------
+    labels_ : ndarray of shape (n_frames,)
+        Cluster of every frame, 0..n_clusters_-1 with no gaps.
+    n_clusters_ : int
+    """
 
     METHODS = ("em", "kmeans")
 
-    def __init__(self, method: str = "em", modalities: Sequence[str] = ("audio",), n_clusters: int | str = 4,
+    def __init__(self, method: str = "em", feature_keys: Sequence[str] = ("audio",), n_clusters: int | str = 4,
                  covariance_type: str = "full", max_clusters: int = 10, random_state: int = 0):
-        if method not in self.METHODS:
-            raise ValueError(f"method must be one of {self.METHODS}, got {method!r}")
-        unknown = set(modalities) - set(MODALITIES)
-        if not modalities or unknown:
-            raise ValueError(f"modalities must be a non-empty subset of {MODALITIES}, got {list(modalities)}")
-        _check_n_clusters(n_clusters)
-        self.method, self.modalities, self.n_clusters = method, tuple(modalities), n_clusters
-        self.covariance_type, self.max_clusters, self.random_state = covariance_type, max_clusters, random_state
+        self.method = method
+        self.feature_keys = feature_keys
+        self.n_clusters = n_clusters
+        self.covariance_type = covariance_type
+        self.max_clusters = max_clusters
+        self.random_state = random_state
 
-    def fit(self, features: Mapping[str, np.ndarray]) -> "FrameClustering":
-        X = np.hstack(_features(features, self.modalities))
+    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FrameClustering":
+        if self.method not in self.METHODS:
+            raise ValueError(f"method must be one of {self.METHODS}, got {self.method!r}")
+        if not self.feature_keys or set(self.feature_keys) - set(LATENT_KEYS):
+            raise ValueError(f"feature_keys must be a non-empty subset of {LATENT_KEYS}, got {list(self.feature_keys)}")
+        _check_n_clusters(self.n_clusters)
+        Z = np.hstack(_features(X, self.feature_keys))
         if self.method == "em":
-            self.labels_ = fit_gmm(X, self.n_clusters, self.covariance_type, self.random_state, self.max_clusters)
+            labels = fit_gmm(Z, self.n_clusters, self.covariance_type, self.random_state, self.max_clusters)
         else:
-            self.labels_ = fit_kmeans(X, self.n_clusters, self.random_state, self.max_clusters)
-        self.labels_ = np.unique(self.labels_, return_inverse=True)[1].astype(np.int64)  # ids 0..K-1, no gaps
+            labels = fit_kmeans(Z, self.n_clusters, self.random_state, self.max_clusters)
+        self.labels_ = _dense(labels)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 
-    def fit_predict(self, features: Mapping[str, np.ndarray]) -> np.ndarray:
-        return self.fit(features).labels_
 
+class PosteriorArgmax(ClusterMixin, BaseEstimator):
+    """Labels from a model's own cluster posteriors (VaDE): argmax over ``X[key]`` of shape (N, K).
 
-class PosteriorArgmax:
-    """Labels from a model's own cluster posteriors (VaDE): argmax over ``features[key]`` (N, K)."""
+    The cluster count is the model's (VaDE's mixture size), so this estimator has none of its own.
 
-    def __init__(self, key: str = "vade_posterior", n_clusters: int | str | None = None, random_state: int = 0):
+    Parameters
+    ----------
+    key : str
+        The feature key holding the posteriors.
+
+    Attributes
+    ----------
+    labels_ : ndarray of shape (n_frames,)
+        Most probable component of every frame, renumbered 0..n_clusters_-1 with no gaps.
+    n_clusters_ : int
+        Components that won at least one frame.
+    """
+
+    def __init__(self, key: str = "vade_posterior"):
         self.key = key
-        self.modalities = (key,)
-        self.n_clusters, self.random_state = n_clusters, random_state  # set by the model; kept for a uniform API
 
-    def fit(self, features: Mapping[str, np.ndarray]) -> "PosteriorArgmax":
-        (posterior,) = _features(features, self.modalities)
-        self.labels_ = np.unique(posterior.argmax(1), return_inverse=True)[1].astype(np.int64)
+    @property
+    def feature_keys(self) -> tuple[str, ...]:
+        return (self.key,)
+
+    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "PosteriorArgmax":
+        (posterior,) = _features(X, self.feature_keys)
+        self.labels_ = _dense(posterior.argmax(1))
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
-
-    def fit_predict(self, features: Mapping[str, np.ndarray]) -> np.ndarray:
-        return self.fit(features).labels_

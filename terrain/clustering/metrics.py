@@ -1,12 +1,14 @@
-"""Evaluation: NMI (x100, as the paper's tables), the Hungarian map cluster -> class, classification scores."""
+"""Evaluation of pseudo labels: NMI (x100, as the paper's tables) and the Hungarian map cluster -> class.
+
+The classifier's test scores (accuracy, precision / recall / F1, confusion) are torchmetrics' in
+TerrainClassifier.test_step: this package stays torch-free.
+"""
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from sklearn.metrics import confusion_matrix, normalized_mutual_info_score, precision_recall_fscore_support
+from sklearn.metrics import normalized_mutual_info_score
 
 from terrain.clustering._validation import as_labels
 
@@ -46,17 +48,3 @@ class HungarianMap:
         if p.max() >= len(self.mapping_):
             raise ValueError(f"cluster id {int(p.max())} was not seen when the map was fitted")
         return self.mapping_[p]
-
-
-def classification_scores(labels_true, labels_pred, classes: Sequence[str]) -> dict:
-    """Accuracy, per-class precision / recall / F1 / support (the paper's Table III), macro averages, confusion."""
-    t, p = as_labels(labels_true, "labels_true"), as_labels(labels_pred, "labels_pred")
-    idx = list(range(len(classes)))
-    prec, rec, f1, support = precision_recall_fscore_support(t, p, labels=idx, zero_division=0)
-    return {
-        "accuracy": 100.0 * float((t == p).mean()),
-        "macro_f1": 100.0 * float(f1.mean()),
-        "per_class": {name: {"precision": 100.0 * float(prec[i]), "recall": 100.0 * float(rec[i]),
-                             "f1": 100.0 * float(f1[i]), "support": int(support[i])} for i, name in enumerate(classes)},
-        "confusion": confusion_matrix(t, p, labels=idx).tolist(),
-    }

@@ -2,19 +2,23 @@
 
 Batches are dicts:
 
-    image         float32 (3, S, S), standardised per channel with train-split statistics
+    image         float32 (3, S, S), standardised per channel with train-split statistics (ImagePreprocessing)
     mfcc          float32 (n_mfcc,), standardised per coefficient with train-split statistics
     index         int64 frame index within its split
     label         int64 ground-truth class index (only when the split has labels.csv)
     pseudo_label  int64 pseudo label (train split, only once :meth:`install_pseudo_labels` was called)
 
 The train split is cut in time: its last ``val_fraction`` of frames is the validation block (a contiguous block,
-since neighbouring frames are near duplicates). ``frame_stride`` thins the fitting frames for fast CPU runs.
+since neighbouring frames are near duplicates). ``frame_stride`` thins the fitting frames for fast CPU runs: one
+int for every stage, or one per stage name (``{"representation": 2, "classifier": 3}``), the stage being the one
+the LightningModule under ``Trainer.fit`` declares in its ``stage`` attribute.
+
+The scene's files are hashed once per DataModule (the cache key): ``prepare_data`` and ``setup``, which every
+``Trainer.fit`` calls, do their work the first time only.
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -22,12 +26,15 @@ from typing import Any, Mapping
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from terrain.datamodules.features import FeatureConfig, SplitFeatures, load_split_features
+from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached, extract_split,
+                                          read_cached, read_split)
+from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info
+from terrain.log import RankedLogger
 
-log = logging.getLogger(__name__)
+log = RankedLogger(__name__)
 
 
 def resolve_scene_dir(name: str, data_dir: str | Path, synthetic: Mapping[str, Any] | None = None,
@@ -57,11 +64,10 @@ def resolve_scene_dir(name: str, data_dir: str | Path, synthetic: Mapping[str, A
 
 
 class FrameDataset(Dataset):
-    def __init__(self, images: np.ndarray, mfcc: np.ndarray, indices: np.ndarray, image_mean: np.ndarray,
-                 image_std: np.ndarray, labels: np.ndarray | None = None, pseudo_labels: np.ndarray | None = None):
+    def __init__(self, images: np.ndarray, mfcc: np.ndarray, indices: np.ndarray, preprocessing: ImagePreprocessing,
+                 labels: np.ndarray | None = None, pseudo_labels: np.ndarray | None = None):
         self.images, self.mfcc, self.indices = images, mfcc, indices
-        self.mean = torch.as_tensor(image_mean, dtype=torch.float32).view(3, 1, 1)
-        self.std = torch.as_tensor(image_std, dtype=torch.float32).view(3, 1, 1)
+        self.preprocessing = preprocessing
         self.labels, self.pseudo_labels = labels, pseudo_labels
 
     def __len__(self) -> int:
@@ -69,9 +75,8 @@ class FrameDataset(Dataset):
 
     def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
         i = int(self.indices[k])
-        image = torch.from_numpy(np.array(self.images[i])).permute(2, 0, 1).float().div_(255.0)
         item = {
-            "image": (image - self.mean) / self.std,
+            "image": self.preprocessing.normalise(self.images[i]),
             "mfcc": torch.from_numpy(self.mfcc[i]),
             "index": torch.tensor(i, dtype=torch.long),
         }
@@ -82,17 +87,30 @@ class FrameDataset(Dataset):
         return item
 
 
+class UnpaddedDistributedSampler(DistributedSampler):
+    """Every frame on exactly one rank and none repeated, so that evaluation under DDP counts each frame once
+    (torch's sampler pads with repeats to give ranks equal shares). Lightning keeps a DistributedSampler it is
+    given instead of inserting its own."""
+
+    def __iter__(self):
+        return iter(range(self.rank, len(self.dataset), self.num_replicas))
+
+    def __len__(self) -> int:
+        return len(range(self.rank, len(self.dataset), self.num_replicas))
+
+
 class TerrainDataModule(L.LightningDataModule):
     def __init__(self, scene: Mapping[str, Any] | str, data_dir: str = "data", cache_dir: str | None = "data/cache",
                  features: Mapping[str, Any] | None = None, batch_size: int = 64, eval_batch_size: int = 256,
-                 num_workers: int = 0, frame_stride: int = 1, val_fraction: float = 0.1, pin_memory: bool = False,
-                 progress: bool = True):
+                 num_workers: int = 0, frame_stride: int | Mapping[str, int] = 1, val_fraction: float = 0.1,
+                 pin_memory: bool = False, progress: bool = True):
         super().__init__()
         scene = {"name": scene} if isinstance(scene, str) else dict(scene)
         if not scene.get("name"):
             raise ValueError("scene.name is required (a synthetic preset or the directory name of a recorded scene)")
-        if frame_stride < 1:
-            raise ValueError(f"frame_stride must be >= 1, got {frame_stride}")
+        strides = list(frame_stride.values()) if isinstance(frame_stride, Mapping) else [frame_stride]
+        if not strides or not all(isinstance(v, int) and v >= 1 for v in strides):
+            raise ValueError(f"frame_stride must be an int >= 1 or a mapping stage -> int >= 1, got {frame_stride}")
         if not 0.0 <= val_fraction < 0.5:
             raise ValueError(f"val_fraction must be in [0, 0.5), got {val_fraction}")
         known = {f.name for f in fields(FeatureConfig)}
@@ -104,8 +122,10 @@ class TerrainDataModule(L.LightningDataModule):
         self.feature_cfg = FeatureConfig(**(features or {}))
         self.batch_size, self.eval_batch_size = batch_size, eval_batch_size
         self.num_workers, self.pin_memory = num_workers, pin_memory
-        self.frame_stride, self.val_fraction, self.progress = frame_stride, val_fraction, progress
+        self.frame_stride = dict(frame_stride) if isinstance(frame_stride, Mapping) else frame_stride
+        self.val_fraction, self.progress = val_fraction, progress
         self.scene: SceneInfo | None = None
+        self._entries: dict[str, Path] | None = None  # cache entry of each split, hashed once
         self.splits: dict[str, SplitFeatures] = {}
         self.pseudo_labels: np.ndarray | None = None
 
@@ -115,22 +135,38 @@ class TerrainDataModule(L.LightningDataModule):
         return resolve_scene_dir(self.scene_cfg["name"], self.data_dir, self.scene_cfg.get("synthetic"),
                                  self.scene_cfg.get("path"))
 
-    def prepare_data(self) -> None:
-        """Generate a synthetic scene if needed and fill the feature cache (once per node)."""
-        scene = read_scene_info(self._scene_dir())
-        for split in ("train", "test"):
-            load_split_features(scene, split, self.feature_cfg, self.cache_dir, self.progress)
-
-    def setup(self, stage: str | None = None) -> None:
-        if self.scene is not None:
+    def _prepare(self) -> None:
+        """Read scene.yaml, hash each split's files once and fill the cache; a no-op the second time."""
+        if self._entries is not None:
             return
         self.scene = read_scene_info(self._scene_dir())
+        entries = {}
+        if self.cache_dir is not None:
+            for split in ("train", "test"):
+                entries[split] = cache_entry(self.scene, split, self.feature_cfg, self.cache_dir)
+                ensure_cached(self.scene, split, self.feature_cfg, entries[split], self.progress)
+        self._entries = entries
+
+    def prepare_data(self) -> None:
+        """Generate a synthetic scene if needed and fill the feature cache (Lightning: once per node)."""
+        self._prepare()
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.splits:
+            return
+        self._prepare()
         for split in ("train", "test"):
-            self.splits[split] = load_split_features(self.scene, split, self.feature_cfg, self.cache_dir, self.progress)
+            if split in self._entries:
+                self.splits[split] = read_cached(self.scene, split, self._entries[split])
+            else:  # no cache directory: extracted in memory
+                self.splits[split] = read_split(self.scene, split,
+                                                *extract_split(self.scene, split, self.feature_cfg, self.progress))
         train = self.splits["train"]
         self.mfcc_mean = train.mfcc.mean(axis=0)
         self.mfcc_std = train.mfcc.std(axis=0) + 1e-6
-        self.image_mean, self.image_std = _channel_stats(train.images)
+        mean, std = _channel_stats(train.images)
+        self.preprocessing = ImagePreprocessing(self.feature_cfg.crop_size, self.feature_cfg.image_size,
+                                                tuple(float(v) for v in mean), tuple(float(v) for v in std))
         self._mfcc_norm = {s: ((f.mfcc - self.mfcc_mean) / self.mfcc_std).astype(np.float32)
                            for s, f in self.splits.items()}
         n = train.n_frames
@@ -138,10 +174,16 @@ class TerrainDataModule(L.LightningDataModule):
         log.info("scene %s: %d train frames (%d fit, %d val), %d test frames, classes %s", self.scene.name, n,
                  n - self._n_val, self._n_val, self.splits["test"].n_frames, list(self.scene.classes))
 
-    @property
-    def fit_indices(self) -> np.ndarray:
-        """Train frames the models fit on: all but the validation block, every ``frame_stride``-th."""
-        return np.arange(0, self.n_frames("train") - self._n_val, self.frame_stride)
+    def stride(self, stage: str) -> int:
+        if isinstance(self.frame_stride, int):
+            return self.frame_stride
+        if stage not in self.frame_stride:
+            raise ValueError(f"data.frame_stride has no entry for stage {stage!r} (it has {sorted(self.frame_stride)})")
+        return self.frame_stride[stage]
+
+    def fit_indices(self, stage: str) -> np.ndarray:
+        """Train frames that ``stage`` fits on: all but the validation block, every ``stride(stage)``-th."""
+        return np.arange(0, self.n_frames("train") - self._n_val, self.stride(stage))
 
     @property
     def val_indices(self) -> np.ndarray:
@@ -165,12 +207,6 @@ class TerrainDataModule(L.LightningDataModule):
     @property
     def image_size(self) -> int:
         return self.feature_cfg.image_size
-
-    @property
-    def image_preprocessing(self) -> dict:
-        """What a deployed camera-only model needs to prepare frames as training did."""
-        return {"crop_size": self.feature_cfg.crop_size, "image_size": self.feature_cfg.image_size,
-                "image_mean": [float(v) for v in self.image_mean], "image_std": [float(v) for v in self.image_std]}
 
     def n_frames(self, split: str) -> int:
         return self.splits[split].n_frames
@@ -198,15 +234,24 @@ class TerrainDataModule(L.LightningDataModule):
 
     def _dataset(self, split: str, indices: np.ndarray) -> FrameDataset:
         f = self.splits[split]
-        return FrameDataset(f.images, self._mfcc_norm[split], indices, self.image_mean, self.image_std,
-                            labels=f.labels, pseudo_labels=self.pseudo_labels if split == "train" else None)
+        return FrameDataset(f.images, self._mfcc_norm[split], indices, self.preprocessing, labels=f.labels,
+                            pseudo_labels=self.pseudo_labels if split == "train" else None)
 
-    def _loader(self, dataset: Dataset, shuffle: bool, batch_size: int) -> DataLoader:
-        return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, num_workers=self.num_workers,
-                          pin_memory=self.pin_memory, persistent_workers=self.num_workers > 0, drop_last=False)
+    def _loader(self, dataset: Dataset, shuffle: bool, batch_size: int, sampler=None) -> DataLoader:
+        return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, sampler=sampler,
+                          num_workers=self.num_workers, pin_memory=self.pin_memory,
+                          persistent_workers=self.num_workers > 0, drop_last=False)
+
+    def stage_dataloader(self, stage: str) -> DataLoader:
+        """Shuffled batches of the train frames that ``stage`` fits on."""
+        return self._loader(self._dataset("train", self.fit_indices(stage)), True, self.batch_size)
 
     def train_dataloader(self) -> DataLoader:
-        return self._loader(self._dataset("train", self.fit_indices), True, self.batch_size)
+        stage = getattr(self.trainer.lightning_module if self.trainer is not None else None, "stage", None)
+        if stage is None:
+            raise RuntimeError("train_dataloader() serves a Trainer fitting a module with a `stage` attribute "
+                               "('representation' or 'classifier'); outside a fit use stage_dataloader(stage)")
+        return self.stage_dataloader(stage)
 
     def val_dataloader(self):
         if len(self.val_indices) == 0:
@@ -214,10 +259,13 @@ class TerrainDataModule(L.LightningDataModule):
         return self._loader(self._dataset("train", self.val_indices), False, self.eval_batch_size)
 
     def test_dataloader(self) -> DataLoader:
-        return self.frames_dataloader("test")
-
-    def predict_dataloader(self) -> DataLoader:
-        return self.frames_dataloader("test")
+        """Every test frame exactly once, also under DDP."""
+        world = self.trainer.world_size if self.trainer is not None else 1
+        if world == 1:
+            return self.frames_dataloader("test")
+        dataset = self._dataset("test", np.arange(self.n_frames("test")))
+        sampler = UnpaddedDistributedSampler(dataset, world, self.trainer.global_rank, shuffle=False)
+        return self._loader(dataset, False, self.eval_batch_size, sampler)
 
     def frames_batch(self, split: str, indices) -> dict[str, torch.Tensor]:
         """A batch of the given frames of a split (for figures: e.g. frames spread over the whole split)."""

@@ -16,24 +16,23 @@ torchaudio's own framing cannot do this alignment: 1/fps is not a whole number o
 (200 Hz / 30 fps) and its centre padding needs a signal longer than n_fft / 2. So the frames are cut here, one per
 video frame, reflect-padded at the edges, and each is handed to the MFCC transform as a single n_fft-long frame.
 
-Images: centre square crop (``crop_size`` pixels, or the largest square when null), resized to ``image_size``.
+Images: the centre crop of :mod:`terrain.datamodules.preprocessing`, stored as uint8.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Iterable
 
-import cv2
 import numpy as np
 import torch
 import torchaudio
 from tqdm.auto import tqdm
 
+from terrain.datamodules.preprocessing import crop_resize
 from terrain.datamodules.scene import (
     SceneFormatError,
     SceneInfo,
@@ -45,8 +44,9 @@ from terrain.datamodules.scene import (
     video_source,
 )
 from terrain.io import atomic_directory
+from terrain.log import RankedLogger
 
-log = logging.getLogger(__name__)
+log = RankedLogger(__name__)
 
 # Bump when the feature code changes meaning: it is part of every cache key.
 FEATURE_VERSION = 1
@@ -124,23 +124,8 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
 # --------------------------------------------------------------------------------------------------- images
 
 
-def crop_resize(frame: np.ndarray, cfg: FeatureConfig, source: Path | None = None) -> np.ndarray:
-    h, w = frame.shape[:2]
-    side = cfg.crop_size or min(h, w)
-    if side > min(h, w):
-        raise SceneFormatError(
-            f"{source or 'frame'}: frames are {w}x{h}, smaller than the {side}x{side} centre crop "
-            "(set data.features.crop_size to null for the largest centred square)"
-        )
-    top, left = (h - side) // 2, (w - side) // 2
-    crop = frame[top:top + side, left:left + side]
-    if side != cfg.image_size:
-        crop = cv2.resize(crop, (cfg.image_size, cfg.image_size), interpolation=cv2.INTER_AREA)
-    return np.ascontiguousarray(crop)
-
-
 def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> np.ndarray:
-    frames = [crop_resize(f, cfg, source) for f in
+    frames = [crop_resize(f, cfg.crop_size, cfg.image_size, source) for f in
               tqdm(iter_frames(source, fps), desc=f"frames {source.parent.name}", unit="fr", disable=not progress,
                    leave=False)]
     return np.stack(frames)
@@ -210,25 +195,43 @@ def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig, progress: bo
     return mfcc, images
 
 
-def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path | None,
-                        progress: bool = False) -> SplitFeatures:
-    """Features of one split, from the cache when the inputs and parameters are unchanged."""
-    split_dir = scene.split_dir(split)
-    if cache_dir is None:
-        mfcc, images = extract_split(scene, split, cfg, progress)
-    else:
-        entry = Path(cache_dir) / f"{scene.name}-{split}-{cache_key(scene, split, cfg)[:20]}"
-        if not (entry / "meta.json").is_file():
-            mfcc, images = extract_split(scene, split, cfg, progress)
-            with atomic_directory(entry) as tmp:
-                np.save(tmp / "mfcc.npy", mfcc)
-                np.save(tmp / "images.npy", images)
-                (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg)}))
-            log.info("cached features of %s/%s in %s", scene.name, split, entry)
-        else:
-            log.info("reusing cached features %s", entry)
-        mfcc = np.load(entry / "mfcc.npy")
-        images = np.load(entry / "images.npy", mmap_mode="r")
-    labels_file = split_dir / "labels.csv"
+def cache_entry(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path) -> Path:
+    """The cache directory of one split's features: named by the split's content hash (every input file is read
+    once here; call it once per run and keep the path)."""
+    return Path(cache_dir) / f"{scene.name}-{split}-{cache_key(scene, split, cfg)[:20]}"
+
+
+def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path, progress: bool = False) -> None:
+    """Extract one split into ``entry`` unless it is there (written atomically: a killed run leaves nothing)."""
+    if (entry / "meta.json").is_file():
+        log.info("reusing cached features %s", entry)
+        return
+    mfcc, images = extract_split(scene, split, cfg, progress)
+    with atomic_directory(entry) as tmp:
+        np.save(tmp / "mfcc.npy", mfcc)
+        np.save(tmp / "images.npy", images)
+        (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg)}))
+    log.info("cached features of %s/%s in %s", scene.name, split, entry)
+
+
+def read_split(scene: SceneInfo, split: str, mfcc: np.ndarray, images: np.ndarray) -> SplitFeatures:
+    """Features plus the split's labels.csv, when it has one."""
+    labels_file = scene.split_dir(split) / "labels.csv"
     labels = read_labels(labels_file, scene.classes, len(mfcc)) if labels_file.exists() else None
     return SplitFeatures(mfcc=mfcc, images=images, labels=labels)
+
+
+def read_cached(scene: SceneInfo, split: str, entry: Path) -> SplitFeatures:
+    """A cache entry's features (images memory-mapped)."""
+    return read_split(scene, split, np.load(entry / "mfcc.npy"), np.load(entry / "images.npy", mmap_mode="r"))
+
+
+def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path | None,
+                        progress: bool = False) -> SplitFeatures:
+    """Features of one split, from the cache when the inputs and parameters are unchanged (``cache_dir=None``:
+    extracted in memory)."""
+    if cache_dir is None:
+        return read_split(scene, split, *extract_split(scene, split, cfg, progress))
+    entry = cache_entry(scene, split, cfg, cache_dir)
+    ensure_cached(scene, split, cfg, entry, progress)
+    return read_cached(scene, split, entry)

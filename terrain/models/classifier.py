@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from functools import partial
 from typing import Callable, Sequence
 
@@ -9,26 +10,67 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
+from torchmetrics import MetricCollection
+from torchmetrics.classification import (MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score,
+                                         MulticlassPrecision, MulticlassRecall)
+from torchmetrics.clustering import NormalizedMutualInfoScore
+
 from terrain.models.components import build_resnet
+
+# torchmetrics' NMI builds a sparse contingency table and torch warns on every call that it skips invariant checks
+warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")
 
 
 class TerrainClassifier(L.LightningModule):
-    """Cross-entropy on ``batch[label_key]`` (pseudo labels by default).
+    """Cross-entropy on ``batch[label_key]`` (pseudo labels by default); outputs are cluster ids.
 
-    ``cluster_names`` names each output (the terrain class the train-split Hungarian map gave that cluster, or
-    ``cluster k``); ``preprocessing`` (crop_size, image_size, image_mean, image_std of the train split) travels in
-    the checkpoint too, so that predict prepares camera frames exactly as training did.
+    ``class_names`` (the scene's classes) and ``cluster_to_class`` (the Hungarian map fitted on the train split's
+    ground truth) name each output for reports and predict, and map predictions to classes in ``test_step``;
+    without them outputs are ``cluster k``. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
+    the checkpoint, so that predict prepares camera frames exactly as training did.
+
+    The test (the paper's Table III) is ``trainer.test``: torchmetrics accumulate over the test split (synced
+    across DDP ranks), ``test/accuracy``, ``test/macro_f1`` and ``test/nmi`` are logged, and ``test_scores``
+    holds those plus per-class precision / recall / F1 / support and the confusion matrix, all in percent.
     """
+
+    stage = "classifier"  # which data.frame_stride entry the DataModule uses while this module is fitted
 
     def __init__(self, num_classes: int, backbone: str = "resnet50", weights_path: str | None = None,
                  optimizer: Callable[..., torch.optim.Optimizer] | None = None, label_key: str = "pseudo_label",
-                 augment: bool = True, cluster_names: Sequence[str] | None = None,
-                 preprocessing: dict | None = None):
+                 augment: bool = True, class_names: Sequence[str] | None = None,
+                 cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None):
         super().__init__()
+        if cluster_to_class is not None:
+            if class_names is None or len(cluster_to_class) != num_classes or \
+                    not all(0 <= c < len(class_names) for c in cluster_to_class):
+                raise ValueError(f"cluster_to_class must give each of the {num_classes} outputs a class index into "
+                                 f"class_names, got {cluster_to_class!r} for {class_names!r}")
         self.save_hyperparameters(ignore=["optimizer"])
         self.net = build_resnet(backbone, num_classes, weights_path)
         self.optimizer_factory = optimizer or partial(torch.optim.AdamW, lr=1e-3, weight_decay=1e-4)
-        self.cluster_names = list(cluster_names) if cluster_names else [f"cluster {k}" for k in range(num_classes)]
+        self.test_scores: dict | None = None
+        if cluster_to_class is not None:
+            self.register_buffer("class_of_cluster", torch.tensor(list(cluster_to_class), dtype=torch.long),
+                                 persistent=False)
+            n = len(class_names)
+            self.test_metrics = MetricCollection({
+                "accuracy": MulticlassAccuracy(n, average="micro"),
+                "macro_f1": MulticlassF1Score(n, average="macro"),
+                "precision": MulticlassPrecision(n, average=None),
+                "recall": MulticlassRecall(n, average=None),
+                "f1": MulticlassF1Score(n, average=None),
+                "confusion": MulticlassConfusionMatrix(n),
+            })
+            self.test_nmi = NormalizedMutualInfoScore("arithmetic")
+
+    @property
+    def cluster_names(self) -> list[str]:
+        """The class each output stands for (``cluster k`` where no map was fitted)."""
+        names, mapping = self.hparams.class_names, self.hparams.cluster_to_class
+        if mapping is None:
+            return [f"cluster {k}" for k in range(self.hparams.num_classes)]
+        return [names[c] for c in mapping]
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.net(images)
@@ -56,6 +98,31 @@ class TerrainClassifier(L.LightningModule):
         logits = self(x)
         self.log("val/loss", F.cross_entropy(logits, y), prog_bar=True, batch_size=len(y), sync_dist=True)
         self.log("val/acc", (logits.argmax(1) == y).float().mean(), prog_bar=True, batch_size=len(y), sync_dist=True)
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        if not hasattr(self, "test_metrics"):
+            raise RuntimeError("the test maps outputs to classes: build TerrainClassifier with class_names and "
+                               "cluster_to_class (the train split's Hungarian map)")
+        clusters = self(batch["image"]).argmax(1)
+        self.test_metrics.update(self.class_of_cluster[clusters], batch["label"])
+        self.test_nmi.update(clusters, batch["label"])
+
+    def on_test_epoch_end(self) -> None:
+        m = {k: v.cpu() for k, v in self.test_metrics.compute().items()}
+        confusion = m["confusion"].long()
+        self.test_scores = {
+            "accuracy": 100.0 * float(m["accuracy"]),
+            "macro_f1": 100.0 * float(m["macro_f1"]),
+            "nmi": 100.0 * float(self.test_nmi.compute()),
+            "per_class": {name: {"precision": 100.0 * float(m["precision"][i]), "recall": 100.0 * float(m["recall"][i]),
+                                 "f1": 100.0 * float(m["f1"][i]), "support": int(confusion[i].sum())}
+                          for i, name in enumerate(self.hparams.class_names)},
+            "confusion": confusion.tolist(),
+        }
+        for key in ("accuracy", "macro_f1", "nmi"):
+            self.log(f"test/{key}", self.test_scores[key])
+        self.test_metrics.reset()
+        self.test_nmi.reset()
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         return {"index": batch["index"], "probs": F.softmax(self(batch["image"]), dim=1)}

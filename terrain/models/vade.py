@@ -18,17 +18,17 @@ clusterer :class:`terrain.clustering.PosteriorArgmax` turns the latter into labe
 from __future__ import annotations
 
 import math
-from functools import partial
-from typing import Callable, Sequence
+from typing import Sequence
 
-import lightning as L
 import numpy as np
 import torch
 from sklearn.mixture import GaussianMixture
 from torch import nn
 
+from terrain.inference import map_batches
 from terrain.models.losses import gaussian_recon
-from terrain.models.vae import MODALITY_KEYS, audio_vae_net, visual_vae_net
+from terrain.models.representation import MODALITY_KEYS, OptimizerFactory, RepresentationModule
+from terrain.models.vae import audio_vae_net, visual_vae_net
 
 
 def vade_loss(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, log_pi: torch.Tensor, mu_c: torch.Tensor,
@@ -51,30 +51,24 @@ def vade_loss(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, log_pi: t
     return kl.mean(), gamma
 
 
-class VaDE(L.LightningModule):
+class VaDE(RepresentationModule):
     def __init__(self, modalities: Sequence[str] = ("audio",), n_clusters: int = 4, audio: dict | None = None,
-                 visual: dict | None = None, pretrain_epochs: int = 5, optimizer: Callable | None = None,
+                 visual: dict | None = None, pretrain_epochs: int = 5, optimizer: OptimizerFactory | None = None,
                  init_seed: int = 0):
-        super().__init__()
-        self.save_hyperparameters(ignore=["optimizer"])
         if not isinstance(n_clusters, int) or n_clusters < 1:
             raise ValueError(f"VaDE needs a fixed cluster count (its mixture size), got n_clusters={n_clusters!r}; "
-                             "clustering.n_clusters=auto is not available for VaDE")
+                             "set model.representation.n_clusters to an int (or null for the scene's class count)")
         unknown = set(modalities) - set(MODALITY_KEYS)
         if not modalities or unknown:
             raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
         builders = {"audio": lambda: audio_vae_net(**(audio or {})), "visual": lambda: visual_vae_net(**(visual or {}))}
-        self.nets = nn.ModuleDict({m: builders[m]() for m in modalities})
+        super().__init__({m: builders[m]() for m in modalities}, optimizer)
+        self.save_hyperparameters(ignore=["optimizer"])
         dim = sum(net.encoder.mu.out_features for net in self.nets.values())
         self.log_pi = nn.Parameter(torch.full((n_clusters,), -math.log(n_clusters)))
         self.mu_c = nn.Parameter(torch.randn(n_clusters, dim) * 0.1)
         self.logvar_c = nn.Parameter(torch.zeros(n_clusters, dim))
-        self.optimizer_factory = optimizer or partial(torch.optim.Adam, lr=1e-3)
         self.pretrained = False
-
-    @property
-    def modalities(self) -> tuple[str, ...]:
-        return tuple(self.nets.keys())
 
     def _encode(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         mus, logvars = zip(*(net.encoder(batch[MODALITY_KEYS[m]]) for m, net in self.nets.items()))
@@ -98,11 +92,8 @@ class VaDE(L.LightningModule):
         """Fit a seeded diagonal GMM on the encoded train frames; its parameters initialise the prior."""
         params = None
         if self.trainer.is_global_zero:
-            was = self.training
-            self.eval()
-            z = np.concatenate([self._encode({k: v.to(self.device) for k, v in b.items()})[0].cpu().numpy()
-                                for b in self.trainer.datamodule.frames_dataloader("train")])
-            self.train(was)
+            z = map_batches(self, self.trainer.datamodule.frames_dataloader("train"),
+                            lambda b: {"z": self._encode(b)[0]})["z"]
             gmm = GaussianMixture(self.hparams.n_clusters, covariance_type="diag", reg_covar=1e-4,
                                   random_state=self.hparams.init_seed).fit(z)
             params = (np.log(gmm.weights_), gmm.means_, np.log(gmm.covariances_))
@@ -111,29 +102,15 @@ class VaDE(L.LightningModule):
             p.data.copy_(torch.as_tensor(v, dtype=p.dtype))
         self.pretrained = True
 
-    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+    def losses(self, batch: dict) -> dict[str, torch.Tensor]:
         mu, logvar = self._encode(batch)
-        n = len(mu)
         if not self.pretrained:
-            loss = self._recon(batch, mu)  # autoencoder pretraining
-            self.log(f"{stage}/pretrain_recon", loss, on_step=False, on_epoch=True, batch_size=n,
-                     sync_dist=stage != "train")
-        else:
-            z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
-            recon = self._recon(batch, z)
-            kl, _ = vade_loss(z, mu, logvar, torch.log_softmax(self.log_pi, 0), self.mu_c, self.logvar_c)
-            loss = recon + kl
-            self.log(f"{stage}/recon", recon, on_step=False, on_epoch=True, batch_size=n, sync_dist=stage != "train")
-            self.log(f"{stage}/kl", kl, on_step=False, on_epoch=True, batch_size=n, sync_dist=stage != "train")
-        self.log(f"{stage}/loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=n,
-                 sync_dist=stage != "train")
-        return loss
-
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
-        self._step(batch, "val")
+            recon = self._recon(batch, mu)  # autoencoder pretraining
+            return {"pretrain_recon": recon, "loss": recon}
+        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
+        recon = self._recon(batch, z)
+        kl, _ = vade_loss(z, mu, logvar, torch.log_softmax(self.log_pi, 0), self.mu_c, self.logvar_c)
+        return {"recon": recon, "kl": kl, "loss": recon + kl}
 
     @torch.no_grad()
     def encode(self, batch: dict) -> dict[str, torch.Tensor]:
@@ -153,6 +130,3 @@ class VaDE(L.LightningModule):
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         self.pretrained = checkpoint.get("vade_pretrained", False)
-
-    def configure_optimizers(self):
-        return self.optimizer_factory(self.parameters())

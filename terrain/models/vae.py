@@ -7,18 +7,13 @@ pseudo-label callback see both encoders in one fit.
 
 from __future__ import annotations
 
-from functools import partial
-from typing import Callable, Sequence
+from typing import Sequence
 
-import lightning as L
 import torch
-from torch import nn
 
 from terrain.models.components import ConvDecoder, ConvEncoder, GaussianVAE, MLPDecoder, MLPEncoder
 from terrain.models.losses import elbo_loss
-
-MODALITY_KEYS = {"audio": "mfcc", "visual": "image"}
-OptimizerFactory = Callable[..., torch.optim.Optimizer]
+from terrain.models.representation import MODALITY_KEYS, OptimizerFactory, RepresentationModule
 
 
 def audio_vae_net(input_dim: int = 26, hidden: Sequence[int] = (128, 64), latent_dim: int = 16) -> GaussianVAE:
@@ -29,22 +24,13 @@ def visual_vae_net(image_size: int = 128, channels: Sequence[int] = (16, 32, 64,
     return GaussianVAE(ConvEncoder(image_size, channels, latent_dim), ConvDecoder(image_size, channels, latent_dim))
 
 
-class VAEModule(L.LightningModule):
+class VAEModule(RepresentationModule):
     """Negative ELBO summed over modalities; logs ``{stage}/loss`` and ``{stage}/{modality}_recon|kl``."""
 
     def __init__(self, nets: dict[str, GaussianVAE], optimizer: OptimizerFactory | None = None, beta: float = 1.0,
                  kl_warmup_epochs: int = 0):
-        super().__init__()
-        unknown = set(nets) - set(MODALITY_KEYS)
-        if unknown:
-            raise ValueError(f"unknown modalities {sorted(unknown)}; known: {sorted(MODALITY_KEYS)}")
-        self.nets = nn.ModuleDict(nets)
-        self.optimizer_factory = optimizer or partial(torch.optim.Adam, lr=1e-3)
+        super().__init__(nets, optimizer)
         self.beta, self.kl_warmup_epochs = beta, kl_warmup_epochs
-
-    @property
-    def modalities(self) -> tuple[str, ...]:
-        return tuple(self.nets.keys())
 
     def _beta(self) -> float:
         # KL warm-up keeps the encoder from collapsing onto the prior before the decoder is useful
@@ -52,26 +38,17 @@ class VAEModule(L.LightningModule):
             return self.beta
         return self.beta * min(1.0, (self.current_epoch + 1) / self.kl_warmup_epochs)
 
-    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+    def losses(self, batch: dict) -> dict[str, torch.Tensor]:
+        terms: dict[str, torch.Tensor] = {}
         total = 0.0
         for modality, net in self.nets.items():
             x = batch[MODALITY_KEYS[modality]]
             recon, mu, logvar = net(x)
-            terms = elbo_loss(x, recon, mu, logvar, self._beta())
-            self.log(f"{stage}/{modality}_recon", terms["recon"], on_step=False, on_epoch=True, batch_size=len(x),
-                     sync_dist=stage != "train")
-            self.log(f"{stage}/{modality}_kl", terms["kl"], on_step=False, on_epoch=True, batch_size=len(x),
-                     sync_dist=stage != "train")
-            total = total + terms["loss"]
-        self.log(f"{stage}/loss", total, prog_bar=True, on_step=stage == "train", on_epoch=True,
-                 batch_size=len(batch["index"]), sync_dist=stage != "train")
-        return total
-
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
-        self._step(batch, "val")
+            elbo = elbo_loss(x, recon, mu, logvar, self._beta())
+            terms[f"{modality}_recon"], terms[f"{modality}_kl"] = elbo["recon"], elbo["kl"]
+            total = total + elbo["loss"]
+        terms["loss"] = total
+        return terms
 
     @torch.no_grad()
     def encode(self, batch: dict) -> dict[str, torch.Tensor]:
@@ -82,9 +59,6 @@ class VAEModule(L.LightningModule):
     def reconstruct(self, batch: dict, modality: str) -> torch.Tensor:
         net = self.nets[modality]
         return net.decoder(net.encode(batch[MODALITY_KEYS[modality]]))
-
-    def configure_optimizers(self):
-        return self.optimizer_factory(self.parameters())
 
 
 class AudioVAE(VAEModule):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import zlib
 from pathlib import Path
 
@@ -15,8 +14,9 @@ from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
 from terrain.synthetic.looks import render_frames
 from terrain.synthetic.route import AUDIO_RATE, CAMERA_NEAR_M, FPS, FRAME_H, M_PER_PX, make_route
 from terrain.synthetic.sounds import synthesize_audio
+from terrain.log import RankedLogger
 
-log = logging.getLogger(__name__)
+log = RankedLogger(__name__)
 
 GENERATOR_VERSION = 1
 

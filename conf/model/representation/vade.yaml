@@ -2,7 +2,7 @@
 # modalities: [audio] | [visual] | [audio, visual] (one latent [z_audio, z_visual] under one mixture prior).
 _target_: terrain.models.VaDE
 modalities: [audio]
-n_clusters: null          # set to the clustering's cluster count by terrain.train
+n_clusters: null          # mixture size; null = the scene's class count (set by terrain.train)
 audio:
   input_dim: ${data.features.n_mfcc}
   hidden: [128, 64]

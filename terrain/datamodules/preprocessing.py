@@ -1,0 +1,64 @@
+"""How a camera frame becomes a network input: the one definition shared by training, evaluation and predict.
+
+Frame (H, W, 3) uint8 RGB -> centre square crop (``crop_size`` source pixels, or the largest square when None) ->
+resize to ``image_size`` (area interpolation) -> float in [0, 1] -> standardised per channel with the train
+split's statistics. The parameters travel in the classifier's checkpoint so that the robot prepares frames
+exactly as training did.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Sequence
+
+import cv2
+import numpy as np
+import torch
+
+from terrain.datamodules.scene import SceneFormatError
+
+
+def crop_resize(frame: np.ndarray, crop_size: int | None, image_size: int, source: Path | None = None) -> np.ndarray:
+    """Centre square crop resized to ``image_size``: (image_size, image_size, 3) uint8."""
+    h, w = frame.shape[:2]
+    side = crop_size or min(h, w)
+    if side > min(h, w):
+        raise SceneFormatError(
+            f"{source or 'frame'}: frames are {w}x{h}, smaller than the {side}x{side} centre crop "
+            "(set data.features.crop_size to null for the largest centred square)"
+        )
+    top, left = (h - side) // 2, (w - side) // 2
+    crop = frame[top:top + side, left:left + side]
+    if side != image_size:
+        crop = cv2.resize(crop, (image_size, image_size), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(crop)
+
+
+@dataclass(frozen=True)
+class ImagePreprocessing:
+    crop_size: int | None
+    image_size: int
+    image_mean: Sequence[float]  # per RGB channel, of the train split's crops in [0, 1]
+    image_std: Sequence[float]
+
+    def crop(self, frame: np.ndarray, source: Path | None = None) -> np.ndarray:
+        return crop_resize(frame, self.crop_size, self.image_size, source)
+
+    def normalise(self, crops: np.ndarray) -> torch.Tensor:
+        """uint8 crops (..., S, S, 3) -> standardised float32 tensor (..., 3, S, S)."""
+        x = torch.from_numpy(np.array(crops, dtype=np.uint8, copy=True)).movedim(-1, -3).float().div_(255.0)
+        mean = torch.as_tensor(self.image_mean, dtype=torch.float32).view(3, 1, 1)
+        std = torch.as_tensor(self.image_std, dtype=torch.float32).view(3, 1, 1)
+        return (x - mean) / std
+
+    def to_dict(self) -> dict:
+        """Plain types only: stored in checkpoints as hyper-parameters."""
+        d = asdict(self)
+        d["image_mean"], d["image_std"] = [float(v) for v in self.image_mean], [float(v) for v in self.image_std]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ImagePreprocessing":
+        return cls(crop_size=d["crop_size"], image_size=d["image_size"], image_mean=tuple(d["image_mean"]),
+                   image_std=tuple(d["image_std"]))
