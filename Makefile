@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test train clean-data
+.PHONY: setup test test-fast train clean-data
 
 setup: $(STAMP)
 
@@ -15,6 +15,10 @@ $(STAMP): pyproject.toml constraints.txt
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# the inner loop: everything but the end-to-end runs (under a minute)
+test-fast: $(STAMP)
+	$(PY) -m pytest -m "not slow"
 
 train: $(STAMP)
 	$(PY) -m terrain.train experiment=ours scene=GHC

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import pickle
 import time
 from pathlib import Path
 from typing import Iterator
@@ -55,18 +54,28 @@ class CameraFrames(IterableDataset):
 
 
 def load_classifier(ckpt_path: Path, map_location: str = "cpu") -> TerrainClassifier:
-    """A classifier checkpoint written by terrain.train, loaded with ``weights_only=True``: tensors and plain
-    containers only, so a file that would run code when unpickled is refused before anything runs."""
+    """The camera-only classifier of a checkpoint written by terrain.train.
+
+    Read with ``weights_only=True``: tensors and plain containers only, so a file that would run code when
+    unpickled is refused before anything in it runs.
+    """
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"{ckpt_path}: checkpoint missing")
     try:
-        model = TerrainClassifier.load_from_checkpoint(ckpt_path, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as err:
+        ckpt = torch.load(ckpt_path, map_location=map_location, weights_only=True)
+    except Exception as err:  # a truncated zip, random bytes or a pickle with code all land here
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[-1][:200]
         raise ValueError(f"{ckpt_path}: refused: not a checkpoint of plain tensors and containers as terrain.train "
-                         f"writes them ({str(err).splitlines()[-1][:200]})") from err
-    if not model.hparams.get("preprocessing"):
+                         f"writes them ({reason})") from err
+    hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
+    if not isinstance(hparams, dict) or "num_classes" not in hparams or "state_dict" not in ckpt:
+        raise ValueError(f"{ckpt_path}: not a classifier checkpoint (give checkpoints/classifier.ckpt of a "
+                         "terrain.train run, not representation.ckpt)")
+    if not hparams.get("preprocessing"):
         raise ValueError(f"{ckpt_path}: the checkpoint has no preprocessing parameters (trained by terrain.train?)")
-    return model
+    model = TerrainClassifier(**{**hparams, "weights_path": None})  # its weights are in the state_dict
+    model.load_state_dict(ckpt["state_dict"])
+    return model.eval()
 
 
 def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, batch_size: int = 64,

@@ -7,10 +7,11 @@ import sys
 import numpy as np
 import pytest
 
-from terrain.clustering import (FeatureSwitchingClustering, FrameClustering, HungarianMap, agglomerate,
-                                classification_scores, concat_distance, merge_short_sequences, nmi,
-                                sequence_bounds, sequence_ids, sequence_means, switching_distance,
-                                weighted_silhouette)
+from sklearn.base import clone
+
+from terrain.clustering import (FeatureSwitchingClustering, FrameClustering, HungarianMap, PosteriorArgmax,
+                                agglomerate, concat_distance, merge_short_sequences, nmi, sequence_bounds,
+                                sequence_ids, sequence_means, switching_distance, weighted_silhouette)
 
 
 def test_clustering_package_is_torch_free():
@@ -131,25 +132,63 @@ def test_auto_cluster_count_is_discovered():
     assert FrameClustering("kmeans", ["audio"], n_clusters="auto").fit(feats).n_clusters_ == 3
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: FeatureSwitchingClustering(n_clusters=0), "n_clusters must be a positive int or 'auto'"),
-    (lambda: FeatureSwitchingClustering(linkage="ward"), "linkage must be one of"),
-    (lambda: FeatureSwitchingClustering(scale="zscore"), "scale must be one of"),
-    (lambda: FrameClustering("dbscan"), "method must be one of"),
-    (lambda: FrameClustering("em", ["lidar"]), "modalities must be a non-empty subset"),
+@pytest.mark.parametrize("estimator, message", [
+    (FeatureSwitchingClustering(n_clusters=0), "n_clusters must be a positive int or 'auto'"),
+    (FeatureSwitchingClustering(n_clusters=None), "n_clusters is None: give a positive int or 'auto'"),
+    (FeatureSwitchingClustering(n_sequence_components=-2), "n_sequence_components must be a positive int"),
+    (FeatureSwitchingClustering(linkage="ward"), "linkage must be one of"),
+    (FeatureSwitchingClustering(scale="zscore"), "scale must be one of"),
+    (FrameClustering("dbscan"), "method must be one of"),
+    (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
-def test_bad_parameters(make, message):
+def test_bad_parameters_are_refused_by_fit_not_init(estimator, message):
+    """scikit-learn's convention: __init__ stores, fit validates (so set_params / clone see every value)."""
+    feats = {"audio": np.zeros((6, 2)), "visual": np.zeros((6, 2))}
     with pytest.raises(ValueError, match=message):
-        make()
+        estimator.fit(feats)
 
 
 def test_bad_features():
-    with pytest.raises(ValueError, match=r"features lack modalities \['visual'\]"):
+    with pytest.raises(ValueError, match=r"X lacks feature keys \['visual'\]"):
         FeatureSwitchingClustering(2).fit({"audio": np.zeros((4, 2))})
     with pytest.raises(ValueError, match="different frame counts"):
         FeatureSwitchingClustering(2).fit({"audio": np.zeros((4, 2)), "visual": np.zeros((5, 2))})
-    with pytest.raises(ValueError, match=r"features\['audio'\] contains NaN or Inf"):
+    with pytest.raises(ValueError, match=r"X\['audio'\] contains NaN or Inf"):
         FrameClustering("em", ["audio"], 2).fit({"audio": np.full((4, 2), np.nan)})
+    with pytest.raises(TypeError, match="X must be a mapping of feature key"):
+        FrameClustering("em", ["audio"], 2).fit(np.zeros((4, 2)))
+
+
+def _two_terrains(seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    za = np.concatenate([rng.normal(m, 0.3, (40, 2)) for m in ([0, 0], [5, 0], [0, 0], [5, 0])])
+    zv = np.concatenate([rng.normal(m, 0.3, (40, 3)) for m in ([0, 0, 0], [4, 4, 4], [0, 0, 0], [4, 4, 4])])
+    return {"audio": za, "visual": zv}
+
+
+@pytest.mark.parametrize("estimator", [
+    FeatureSwitchingClustering(2, n_sequence_components=3, scale="median", random_state=3),
+    FrameClustering("kmeans", ["audio", "visual"], 2, random_state=3),
+    FrameClustering("em", ["visual"], 2, random_state=3),
+], ids=["switching", "kmeans", "em"])
+def test_estimators_clone_and_refit_to_the_same_labels(estimator):
+    """get_params round-trips every constructor argument: a clone (fresh, unfitted) refits to the same labels,
+    and set_params reaches fit (a parameter stored under another name would be lost by clone)."""
+    feats = _two_terrains()
+    labels = estimator.fit_predict(feats)
+    twin = clone(estimator)
+    assert twin.get_params() == estimator.get_params() and not hasattr(twin, "labels_")
+    np.testing.assert_array_equal(twin.fit_predict(feats), labels)
+    assert twin.set_params(n_clusters=3).fit(feats).n_clusters_ == 3
+
+
+def test_posterior_argmax_labels():
+    P = np.array([[0.9, 0.1, 0.0], [0.2, 0.0, 0.8], [0.1, 0.0, 0.9]])
+    est = PosteriorArgmax()
+    assert est.fit_predict({"vade_posterior": P}).tolist() == [0, 1, 1]  # ids without gaps
+    assert est.n_clusters_ == 2 and clone(est).get_params() == {"key": "vade_posterior"}
+    with pytest.raises(ValueError, match=r"X lacks feature keys \['vade_posterior'\]"):
+        PosteriorArgmax().fit({"audio": P})
 
 
 # evaluation ----------------------------------------------------------------------------------------------
@@ -168,13 +207,6 @@ def test_hungarian_map_one_to_one_then_majority():
     np.testing.assert_array_equal(m.transform(clusters), truth)
     with pytest.raises(ValueError, match="cluster id 7 was not seen"):
         m.transform([7])
-
-
-def test_classification_scores():
-    s = classification_scores([0, 0, 1, 1], [0, 1, 1, 1], ["tile", "carpet"])
-    assert s["accuracy"] == 75.0
-    assert s["per_class"]["tile"] == {"precision": 100.0, "recall": 50.0, "f1": pytest.approx(200 / 3), "support": 2}
-    assert s["confusion"] == [[1, 1], [0, 2]]
 
 
 def test_anchor_frames_keep_an_outlier_sequence_from_taking_a_cluster():

@@ -1,13 +1,18 @@
-"""Config composition: presets, launchers, the Optuna sweeper, run directories."""
+"""Config composition: presets build the objects they promise, launchers resolve, run directories never collide."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import time
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
+from hydra.utils import get_class, instantiate
+from lightning.pytorch.accelerators import CPUAccelerator
+from lightning.pytorch.strategies import DDPStrategy, SingleDeviceStrategy
+from omegaconf import OmegaConf
 
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
+from helpers import CONF
 
 
 def hydra_cfg(*overrides: str):
@@ -15,43 +20,57 @@ def hydra_cfg(*overrides: str):
         return compose("train", overrides=list(overrides), return_hydra_config=True)
 
 
-@pytest.mark.parametrize("preset, accelerator, strategy", [("cpu", "cpu", "auto"), ("gpu", "gpu", "auto"),
-                                                           ("ddp", "auto", "ddp")])
-def test_trainer_presets(preset, accelerator, strategy):
-    cfg = hydra_cfg(f"trainer={preset}")
-    assert cfg.trainer.accelerator == accelerator and cfg.trainer.strategy == strategy
+def test_cpu_and_ddp_presets_build_those_trainers(tmp_path):
+    cpu = instantiate(hydra_cfg("trainer=cpu").trainer, logger=False, default_root_dir=tmp_path)
+    assert isinstance(cpu.accelerator, CPUAccelerator) and isinstance(cpu.strategy, SingleDeviceStrategy)
+    ddp = instantiate(hydra_cfg("trainer=ddp", "trainer.accelerator=cpu", "trainer.devices=2").trainer, logger=False,
+                      default_root_dir=tmp_path)
+    assert isinstance(ddp.strategy, DDPStrategy) and isinstance(ddp.accelerator, CPUAccelerator) and ddp.num_devices == 2
 
 
-def test_slurm_launcher_composes():
-    cfg = hydra_cfg("hydra/launcher=slurm", "hydra.launcher.partition=gpu")
-    assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
-    assert cfg.hydra.launcher.gpus_per_node == 1 and cfg.hydra.launcher.partition == "gpu"
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the preset's refusal on a machine without a GPU")
+def test_gpu_preset_asks_for_a_gpu(tmp_path):
+    from hydra.errors import InstantiationException
+
+    with pytest.raises(InstantiationException, match="No supported gpu backend"):
+        instantiate(hydra_cfg("trainer=gpu").trainer, logger=False, default_root_dir=tmp_path)
 
 
-def test_local_parallel_launcher_composes():
-    cfg = hydra_cfg("hydra/launcher=local")
-    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher") and cfg.hydra.launcher.n_jobs == 2
+@pytest.mark.parametrize("launcher, cls", [("slurm", "SlurmLauncher"), ("local", "JoblibLauncher")])
+def test_launchers_resolve_to_importable_plugins(launcher, cls):
+    cfg = hydra_cfg(f"hydra/launcher={launcher}", "hydra.launcher.partition=gpu" if launcher == "slurm" else "threads=1")
+    launcher_cls = get_class(cfg.hydra.launcher._target_)
+    assert launcher_cls.__name__ == cls
+    if launcher == "slurm":
+        assert cfg.hydra.launcher.partition == "gpu"  # the override reaches the plugin's structured config
 
 
-def test_optuna_search_maximises_nmi():
+def test_optuna_search_returns_the_metric_it_maximises():
     cfg = hydra_cfg("hparams_search=nmi_optuna", "experiment=ours")
-    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper")
-    assert cfg.hydra.sweeper.direction == "maximize" and cfg.optimized_metric == "cluster/nmi"
-    assert "clustering.scale" in cfg.hydra.sweeper.params and cfg.stages.classifier.max_epochs == 0
+    assert get_class(cfg.hydra.sweeper._target_).__name__ == "OptunaSweeper"
+    from terrain.train import lookup_metric
+
+    # the sweeper maximises what train() returns: metrics.json's value under optimized_metric
+    assert lookup_metric({"cluster": {"nmi": 61.5}}, cfg.optimized_metric) == 61.5
+    with pytest.raises(KeyError, match="optimized_metric 'cluster/nmi' is not in metrics.json"):
+        lookup_metric({"cluster": {}}, cfg.optimized_metric)
 
 
-def test_run_directories_carry_microseconds():
-    """Two runs started in the same second get different directories (and multirun jobs their job number)."""
-    from omegaconf import OmegaConf
+def test_runs_started_in_the_same_second_get_different_directories(tmp_path):
 
-    cfg = hydra_cfg()
-    raw = OmegaConf.to_container(cfg.hydra, resolve=False)
-    assert "%f" in raw["run"]["dir"] and "%f" in raw["sweep"]["dir"]
-    assert raw["sweep"]["subdir"] == "${hydra.job.num}"
+    cfg = hydra_cfg(f"paths.root_dir={tmp_path}")
+    dirs = []
+    for _ in range(2):
+        OmegaConf.clear_cache(cfg)  # `now` is cached per config by OmegaConf
+        dirs.append(OmegaConf.to_container(cfg.hydra.run, resolve=True)["dir"])
+        time.sleep(0.002)
+    assert dirs[0] != dirs[1]  # 2 ms apart: only a sub-second field tells them apart
+    assert all(d.startswith(f"{tmp_path}/outputs/train/runs/") for d in dirs)
+    assert OmegaConf.to_container(cfg.hydra, resolve=False)["sweep"]["subdir"] == "${hydra.job.num}"
 
 
-def test_scene_size_and_recorded_scene():
+def test_scene_size_reaches_the_synthetic_scene_and_recorded_scenes_have_none():
     cfg = hydra_cfg("scene=Parking", "scene_size=paper")
-    assert cfg.scene.name == "Parking" and cfg.scene.synthetic.size == "paper"
+    assert cfg.data.scene.name == "Parking" and cfg.data.scene.synthetic.size == "paper"
     cfg = hydra_cfg("scene=recorded", "scene.name=my_lab", "debug=fast")
-    assert cfg.scene.synthetic is None and cfg.scene.name == "my_lab"
+    assert cfg.data.scene.synthetic is None and cfg.data.scene.name == "my_lab"

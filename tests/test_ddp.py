@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -15,15 +16,21 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path, data_dir, tiny_scene):
-    run = tmp_path / "run"
+def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path):
+    """An odd test split (151 frames): torch's DistributedSampler would pad it to 152 over two ranks."""
+    run, data_dir = tmp_path / "run", tmp_path / "data"
     cmd = [sys.executable, "-m", "terrain.train", "debug=fast", "trainer=ddp", "trainer.accelerator=cpu",
-           "trainer.devices=2", "baselines=null", f"paths.data_dir={data_dir}", f"hydra.run.dir={run}"]
+           "trainer.devices=2", "baselines=null", "+scene.synthetic.frames={train: 240, test: 151}",
+           f"paths.data_dir={data_dir}", f"hydra.run.dir={run}"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     log = (run / "train.log").read_text()
-    assert log.count("pseudo labels:") == 2  # both ranks installed labels, each after the shared computation
+    assert log.count("pseudo labels:") == 1  # rank-aware logging: one line per message, not one per process
+    assert log.count("scene GHC: 240 train frames") == 1
+    metrics = json.loads((run / "metrics.json").read_text())
+    # the test loop ran on both ranks and counted every test frame exactly once (no sampler padding)
+    assert sum(c["support"] for c in metrics["test"]["per_class"].values()) == metrics["n_test_frames"] == 151
 
     from terrain.callbacks import encode_split
     from terrain.clustering import FeatureSwitchingClustering
@@ -31,8 +38,8 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path, data_d
     from terrain.models import AudioVisualVAE
 
     model = AudioVisualVAE.load_from_checkpoint(run / "checkpoints" / "representation.ckpt", weights_only=True)
-    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
-                           cache_dir=str(data_dir / "cache"), progress=False)
+    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0, "frames": {"test": 151}}},
+                           data_dir=str(data_dir), cache_dir=str(data_dir / "cache"), progress=False)
     dm.setup()
     single = FeatureSwitchingClustering(4, random_state=0).fit_predict(encode_split(model, dm, "train"))
     ddp = [int(r["pseudo_label"]) for r in csv.DictReader((run / "pseudo_labels.csv").open())]

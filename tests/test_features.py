@@ -7,7 +7,7 @@ import pytest
 import torch
 import torchaudio
 
-from conftest import make_recorded_split
+from helpers import make_recorded_split
 from terrain.datamodules import features as F
 from terrain.datamodules.features import FeatureConfig, load_split_features, mfcc_per_frame
 from terrain.datamodules.scene import read_scene_info

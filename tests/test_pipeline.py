@@ -1,26 +1,40 @@
-"""End to end: configs compose, `experiment=ours` runs on a tiny scene, the callback, predict, recorded scenes."""
+"""End to end: every experiment runs on a tiny scene, metrics.json agrees with the files it describes, predict
+prepares frames as training did, bad checkpoints are refused, recorded scenes run by name."""
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
+import torch
+from scipy.optimize import linear_sum_assignment
+from sklearn.metrics import accuracy_score, f1_score, normalized_mutual_info_score
 
+from helpers import CONF, make_cfg, read_csv
 from terrain.train import train
 
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
 EXPERIMENTS = sorted(p.stem for p in Path(CONF, "experiment").glob("*.yaml"))
+GHC = ["Tile", "Carpet", "Concrete flooring", "Rough concrete"]
 
 
-def make_cfg(tmp: Path, data_dir: Path, *overrides: str, config: str = "train"):
-    with initialize_config_dir(CONF, version_base="1.3"):
-        return compose(config, overrides=[
-            f"paths.root_dir={tmp}", f"paths.data_dir={data_dir}", f"paths.log_dir={tmp}/logs",
-            f"paths.output_dir={tmp}/run", *overrides])
+def check_metrics_match_files(run: Path, metrics: dict) -> None:
+    """metrics.json's NMI and Hungarian map are what pseudo_labels.csv gives when recomputed independently, and its
+    test scores are consistent with its own confusion matrix."""
+    rows = read_csv(run / "pseudo_labels.csv")
+    pseudo = np.array([int(r["pseudo_label"]) for r in rows])
+    truth = np.array([metrics["classes"].index(r["label"]) for r in rows])
+    assert metrics["cluster"]["nmi"] == pytest.approx(100 * normalized_mutual_info_score(truth, pseudo), abs=1e-9)
+    table = np.zeros((pseudo.max() + 1, len(metrics["classes"])), int)
+    np.add.at(table, (pseudo, truth), 1)
+    r, c = linear_sum_assignment(-table)
+    assert [metrics["cluster_to_class"][k] for k in r] == [metrics["classes"][j] for j in c]
+    if "test" in metrics:
+        confusion = np.array(metrics["test"]["confusion"])
+        assert confusion.sum() == metrics["n_test_frames"]
+        assert metrics["test"]["accuracy"] == pytest.approx(100 * np.trace(confusion) / confusion.sum(), abs=1e-4)
+        assert [metrics["test"]["per_class"][c]["support"] for c in metrics["classes"]] == confusion.sum(1).tolist()
 
 
 @pytest.mark.slow
@@ -28,11 +42,10 @@ def make_cfg(tmp: Path, data_dir: Path, *overrides: str, config: str = "train"):
 def test_every_experiment_runs_a_tiny_fast_version(tmp_path, data_dir, tiny_scene, experiment):
     extra = ["stages.representation.max_epochs=2", "model.representation.pretrain_epochs=1"] if "vade" in experiment else []
     cfg = make_cfg(tmp_path, data_dir, f"experiment={experiment}", "debug=fast", "baselines=null", *extra)
-    assert cfg.experiment_name == experiment
     train(cfg)
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert metrics["experiment"] == experiment and 0.0 <= metrics["cluster"]["nmi"] <= 100.0
-    assert 0.0 <= metrics["test"]["accuracy"] <= 100.0
+    assert metrics["experiment"] == experiment
+    check_metrics_match_files(tmp_path / "run", metrics)
 
 
 @pytest.fixture(scope="module")
@@ -47,72 +60,112 @@ def ours_run(tmp_path_factory, data_dir, tiny_scene):
 def test_ours_end_to_end_writes_metrics(ours_run):
     run, value = ours_run
     metrics = json.loads((run / "metrics.json").read_text())
-    assert metrics["experiment"] == "ours" and metrics["scene"] == "GHC"
-    assert metrics["classes"] == ["Tile", "Carpet", "Concrete flooring", "Rough concrete"]
-    assert 0.0 <= metrics["cluster"]["nmi"] <= 100.0 and value == metrics["cluster"]["nmi"]
-    assert {"nmi_audio_em", "nmi_visual_em", "audio_sequence_nmi", "n_sequences"} <= set(metrics["cluster"])
-    test = metrics["test"]
-    assert 0.0 <= test["accuracy"] <= 100.0 and set(test["per_class"]) == set(metrics["classes"])
-    assert sum(c["support"] for c in test["per_class"].values()) == metrics["n_test_frames"] == 150
+    assert metrics["experiment"] == "ours" and metrics["scene"] == "GHC" and metrics["classes"] == GHC
+    assert value == metrics["cluster"]["nmi"]  # train() returns optimized_metric
+    check_metrics_match_files(run, metrics)
+    rows = read_csv(run / "pseudo_labels.csv")
+    truth = [r["label"] for r in rows]
+    assert {"nmi_audio_em", "nmi_visual_em", "nmi_ours_no_switch", "nmi_ours_plus"} <= set(metrics["cluster"])
+    audio = np.array([int(r["audio_label"]) for r in rows])
+    assert metrics["cluster"]["audio_sequence_nmi"] == pytest.approx(100 * normalized_mutual_info_score(truth, audio))
+    assert metrics["cluster"]["n_sequences"] == 1 + np.count_nonzero(np.diff(audio))
+    assert metrics["skipped_baselines"] == []
+    assert sum(c["support"] for c in metrics["test"]["per_class"].values()) == metrics["n_test_frames"] == 150
     assert {"features_s", "representation_s", "clustering_s", "classifier_s", "test_s", "total_s"} <= set(metrics["timings"])
     assert (run / "checkpoints" / "classifier.ckpt").is_file() and (run / "checkpoints" / "representation.ckpt").is_file()
     assert list((run / "tensorboard" / "representation").glob("events.*"))
     assert list((run / "tensorboard" / "classifier").glob("events.*"))
-    rows = list(csv.DictReader((run / "pseudo_labels.csv").open()))
-    assert len(rows) == metrics["n_train_frames"] == 240
-    assert set(rows[0]) == {"frame", "pseudo_label", "audio_label", "label"}
+    assert len(rows) == metrics["n_train_frames"] == 240 and set(rows[0]) == {"frame", "pseudo_label", "audio_label", "label"}
 
 
 @pytest.mark.slow
-def test_predict_labels_every_frame_of_a_video(ours_run, tiny_scene, tmp_path):
-    from terrain.predict import predict
+def test_predict_is_the_test_loop_on_a_video(ours_run, data_dir, tiny_scene, tmp_path):
+    """predict decodes the video itself; its labels are the test loop's (same preprocessing, same class map), its
+    confidences the softmax maximum computed directly on the DataModule's frames."""
+    from terrain.datamodules import TerrainDataModule
+    from terrain.predict import load_classifier, predict
 
     run, _ = ours_run
+    ckpt = run / "checkpoints" / "classifier.ckpt"
     out = tmp_path / "pred.csv"
-    summary = predict(run / "checkpoints" / "classifier.ckpt", tiny_scene / "test" / "video.mp4", out, batch_size=32)
-    rows = list(csv.DictReader(out.open()))
-    assert summary["frames"] == len(rows) == 150 and summary["frames_per_s"] > 0
-    classes = {"Tile", "Carpet", "Concrete flooring", "Rough concrete"}
-    assert {r["label"] for r in rows} <= classes
-    assert all(0.0 <= float(r["confidence"]) <= 1.0 for r in rows)
+    summary = predict(ckpt, tiny_scene / "test" / "video.mp4", out, batch_size=32, progress=False)
+    rows = read_csv(out)
+    assert summary["frames"] == len(rows) == 150 and [int(r["frame"]) for r in rows] == list(range(150))
+    assert summary["frames_per_s"] == pytest.approx(150 / summary["seconds"])
+    metrics = json.loads((run / "metrics.json").read_text())
+    truth = [r["label"] for r in read_csv(tiny_scene / "test" / "labels.csv")]
+    labels = [r["label"] for r in rows]
+    assert 100 * accuracy_score(truth, labels) == pytest.approx(metrics["test"]["accuracy"], abs=1e-4)
+    assert 100 * f1_score(truth, labels, labels=GHC, average="macro", zero_division=0) == pytest.approx(
+        metrics["test"]["macro_f1"], abs=1e-4)
+    model = load_classifier(ckpt)
+    assert model.cluster_names == metrics["cluster_to_class"]  # the train split's Hungarian map, carried over
+    assert [model.cluster_names[int(r["cluster"])] for r in rows] == labels
+    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
+                           cache_dir=str(data_dir / "cache"), progress=False)
+    dm.setup()
+    with torch.no_grad():
+        probs = torch.softmax(model(next(iter(dm.frames_dataloader("test")))["image"][:20]), dim=1)
+    np.testing.assert_allclose([float(r["confidence"]) for r in rows[:20]], probs.max(1).values.numpy(), atol=2e-4)
     # a split directory works too, and gives the same labels
-    predict(run / "checkpoints" / "classifier.ckpt", tiny_scene / "test", tmp_path / "pred2.csv")
-    assert [r["label"] for r in csv.DictReader((tmp_path / "pred2.csv").open())] == [r["label"] for r in rows]
-
-
-def test_predict_bad_input(tmp_path):
-    from terrain.datamodules.scene import SceneFormatError
-    from terrain.predict import predict
-
-    with pytest.raises(FileNotFoundError, match=r"nope.ckpt: checkpoint missing"):
-        predict(tmp_path / "nope.ckpt", tmp_path, tmp_path / "o.csv")
+    predict(ckpt, tiny_scene / "test", tmp_path / "pred2.csv", progress=False)
+    assert [r["label"] for r in read_csv(tmp_path / "pred2.csv")] == labels
 
 
 @pytest.mark.slow
-def test_predict_missing_input(ours_run, tmp_path):
+def test_predict_refuses_bad_checkpoints_and_inputs(ours_run, tmp_path):
     from terrain.datamodules.scene import SceneFormatError
     from terrain.predict import predict
 
     run, _ = ours_run
+    out = tmp_path / "o.csv"
+    with pytest.raises(FileNotFoundError, match=r"nope.ckpt: checkpoint missing"):
+        predict(tmp_path / "nope.ckpt", tmp_path, out)
+    (tmp_path / "noise.ckpt").write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(ValueError, match=r"noise.ckpt: refused: not a checkpoint of plain tensors"):
+        predict(tmp_path / "noise.ckpt", tmp_path, out)
+    with pytest.raises(ValueError, match=r"representation.ckpt: not a classifier checkpoint"):
+        predict(run / "checkpoints" / "representation.ckpt", tmp_path, out)
     with pytest.raises(SceneFormatError, match=r"no_such.mp4: input missing"):
-        predict(run / "checkpoints" / "classifier.ckpt", tmp_path / "no_such.mp4", tmp_path / "o.csv")
-    assert not (tmp_path / "o.csv").exists()
+        predict(run / "checkpoints" / "classifier.ckpt", tmp_path / "no_such.mp4", out)
+    assert not out.exists()
+
+
+class _RunsCode:
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_predict_never_runs_code_from_a_checkpoint(tmp_path):
+    """A pickle whose loading would call a function is refused, and the function never ran."""
+    from terrain.predict import predict
+
+    marker = tmp_path / "code_ran"
+    torch.save({"state_dict": {}, "hyper_parameters": _RunsCode(marker)}, tmp_path / "evil.ckpt")
+    with pytest.raises(ValueError, match=r"evil.ckpt: refused: not a checkpoint of plain tensors"):
+        predict(tmp_path / "evil.ckpt", tmp_path, tmp_path / "o.csv")
+    assert not marker.exists()
 
 
 def test_backbone_errors(tmp_path):
-    import torch
-
     from terrain.models.components import build_resnet
 
     with pytest.raises(ValueError, match="unknown backbone 'vgg16'"):
         build_resnet("vgg16", 4)
     with pytest.raises(FileNotFoundError, match=r"w.pt: backbone weights file missing"):
         build_resnet("resnet18", 4, str(tmp_path / "w.pt"))
-    torch.save({"conv1.weight": torch.zeros(1)}, tmp_path / "bad.pt")
-    with pytest.raises((ValueError, RuntimeError), match=r"bad.pt|size mismatch"):
-        build_resnet("resnet18", 4, str(tmp_path / "bad.pt"))
     good = build_resnet("resnet18", 10)
-    torch.save(good.state_dict(), tmp_path / "good.pt")
+    state = good.state_dict()
+    torch.save({**state, "conv1.weight": torch.zeros(1)}, tmp_path / "shape.pt")
+    with pytest.raises(ValueError, match=r"shape.pt: not resnet18 weights .*wrong shapes \['conv1.weight \(1,\) vs"):
+        build_resnet("resnet18", 4, str(tmp_path / "shape.pt"))
+    torch.save({k: v for k, v in state.items() if k != "layer1.0.conv1.weight"}, tmp_path / "part.pt")
+    with pytest.raises(ValueError, match=r"part.pt: not resnet18 weights \(missing \['layer1.0.conv1.weight'\]"):
+        build_resnet("resnet18", 4, str(tmp_path / "part.pt"))
+    torch.save(state, tmp_path / "good.pt")
     net = build_resnet("resnet18", 4, str(tmp_path / "good.pt"))  # a local file of the right shape loads, fc replaced
     assert net.fc.out_features == 4 and torch.equal(net.conv1.weight, good.conv1.weight)
 
@@ -138,32 +191,3 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
     cfg = make_cfg(tmp_path, tmp_path / "data", "debug=fast", "scene=recorded", "scene.name=missing_lab")
     with pytest.raises(SceneFormatError, match=r"missing_lab/scene.yaml: missing"):
         train(cfg)
-
-
-def test_pseudo_label_callback_installs_labels_and_writes_csv(tmp_path, tiny_scene, data_dir):
-    import lightning as L
-
-    from terrain.callbacks import PseudoLabelCallback, encode_split
-    from terrain.clustering import FeatureSwitchingClustering, FrameClustering
-    from terrain.datamodules import TerrainDataModule
-    from terrain.models import AudioVisualVAE
-
-    L.seed_everything(0)
-    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
-                           cache_dir=str(data_dir / "cache"), batch_size=32, frame_stride=4, progress=False)
-    model = AudioVisualVAE(visual={"channels": [8, 16, 32, 32]})
-    cb = PseudoLabelCallback(FeatureSwitchingClustering(4), output_dir=tmp_path, log_embeddings=False,
-                             baselines={"audio_em": FrameClustering("em", ["audio"], 4)})
-    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, callbacks=[cb])
-    trainer.fit(model, datamodule=dm)
-    assert dm.pseudo_labels.shape == (240,)
-    # the installed labels are the clusterer's labels on the encoded train split
-    again = FeatureSwitchingClustering(4).fit_predict(encode_split(model, dm, "train"))
-    np.testing.assert_array_equal(dm.pseudo_labels, again)
-    assert set(cb.result["metrics"]) >= {"cluster/nmi", "cluster/nmi_audio_em", "cluster/n_sequences"}
-    rows = list(csv.reader((tmp_path / "pseudo_labels.csv").open()))
-    assert rows[0] == ["frame", "pseudo_label", "audio_label", "label"] and len(rows) == 241
-    assert [int(r[1]) for r in rows[1:]] == dm.pseudo_labels.tolist()
-    batch = next(iter(dm.train_dataloader()))
-    np.testing.assert_array_equal(batch["pseudo_label"].numpy(), dm.pseudo_labels[batch["index"].numpy()])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from conftest import make_recorded_split
+from helpers import make_recorded_split
 from terrain.datamodules.features import FeatureConfig, load_split_features
 from terrain.datamodules.scene import SceneFormatError, iter_frames, read_scene_info, video_source
 from terrain.io import atomic_directory

@@ -27,36 +27,63 @@ def test_vade_kl_matches_a_monte_carlo_estimate():
     log_p = torch.stack([normal(mu_c[c], torch.exp(0.5 * logvar_c[c])).log_prob(z).sum(1) + log_pi[c] for c in range(2)], 1)
     mc = (log_q_z + (gamma * torch.log(gamma)).sum(1) - (gamma * log_p).sum(1)).mean()
     assert float(kl) == pytest.approx(float(mc), abs=0.02)
-    assert gamma.sum().item() == pytest.approx(1.0) and math.isfinite(float(kl))
+
+
+def test_gamma_is_the_bayes_posterior_of_each_frame():
+    """γ_ic = π_c N(z_i; μ_c, σ²_c) / Σ_k π_k N(z_i; μ_k, σ²_k), row by row (a softmax over the batch axis, or
+    a missing prior or variance term, gives other numbers)."""
+    z = torch.tensor([[0.5, -1.0], [2.0, 0.3], [-1.0, -1.5]])
+    log_pi = torch.log(torch.tensor([0.2, 0.5, 0.3]))
+    mu_c = torch.tensor([[0.0, 0.0], [1.0, -1.0], [2.0, 1.0]])
+    logvar_c = torch.tensor([[0.0, 0.0], [-0.5, 0.2], [0.3, -0.3]])
+    _, gamma = vade_loss(z, z, torch.zeros_like(z), log_pi, mu_c, logvar_c)
+    normal = torch.distributions.Normal(mu_c[None], torch.exp(0.5 * logvar_c)[None])
+    joint = log_pi.exp()[None] * normal.log_prob(z[:, None]).sum(-1).exp()
+    torch.testing.assert_close(gamma, joint / joint.sum(1, keepdim=True))
 
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="modalities must be a non-empty subset"):
         VaDE(modalities=["lidar"])
-    with pytest.raises(ValueError, match="VaDE needs a fixed cluster count"):
+    with pytest.raises(ValueError, match="VaDE needs a fixed cluster count .* set model.representation.n_clusters"):
         VaDE(n_clusters="auto")
 
 
-def test_posterior_argmax_labels():
-    P = np.array([[0.9, 0.1, 0.0], [0.2, 0.0, 0.8], [0.1, 0.0, 0.9]])
-    assert PosteriorArgmax().fit_predict({"vade_posterior": P}).tolist() == [0, 1, 1]  # ids without gaps
-    with pytest.raises(ValueError, match=r"features lack modalities \['vade_posterior'\]"):
-        PosteriorArgmax().fit({"audio": P})
-
-
-def test_pretraining_then_mixture_initialisation(data_dir, tiny_scene):
+def test_mixture_is_initialised_from_a_seeded_gmm_on_the_pretrained_encoder(data_dir, tiny_scene):
+    """After the pretraining epochs, π, μ_c, σ²_c are exactly a seeded diagonal GMM fitted on the encoded train
+    frames, and the posteriors VaDE then reports are that GMM's (Adam steps alone would not give either)."""
     import lightning as L
+    from sklearn.mixture import GaussianMixture
 
+    from terrain.callbacks import encode_split
     from terrain.datamodules import TerrainDataModule
 
     L.seed_everything(0)
     dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
                            cache_dir=str(data_dir / "cache"), batch_size=32, frame_stride=2, progress=False)
-    model = VaDE(modalities=["audio", "visual"], n_clusters=4, visual={"channels": [8, 16, 32, 32]}, pretrain_epochs=1)
-    mu_before = model.mu_c.detach().clone()
-    trainer = L.Trainer(max_epochs=2, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+    model = VaDE(modalities=["audio", "visual"], n_clusters=4, visual={"channels": [8, 16, 32, 32]},
+                 pretrain_epochs=1, init_seed=7)
+    calls = []
+    init = model.init_mixture
+    model.init_mixture = lambda: (calls.append(model.current_epoch), init())[1]
+    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False)
     trainer.fit(model, datamodule=dm)
-    assert model.pretrained and not torch.allclose(model.mu_c.detach(), mu_before)
-    out = model.encode(next(iter(dm.frames_dataloader("train"))))
-    assert out["z"].shape[1] == 32 and torch.allclose(out["vade_posterior"].sum(1), torch.ones(len(out["z"])))
+    assert calls == [] and not model.pretrained  # epoch 0 pretrains only
+    z = encode_split(model, dm, "train")["z"]
+    model.init_mixture()
+    gmm = GaussianMixture(4, covariance_type="diag", reg_covar=1e-4, random_state=7).fit(z)
+    np.testing.assert_allclose(torch.softmax(model.log_pi, 0).detach().numpy(), gmm.weights_, rtol=1e-5)
+    np.testing.assert_allclose(model.mu_c.detach().numpy(), gmm.means_, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(model.logvar_c.exp().detach().numpy(), gmm.covariances_, rtol=1e-4)
+    posterior = encode_split(model, dm, "train")["vade_posterior"]
+    np.testing.assert_allclose(posterior, gmm.predict_proba(z), atol=1e-4)
+    # in a longer fit the hook runs the initialisation once, at the first epoch after pretraining
+    trainer = L.Trainer(max_epochs=3, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False)
+    fresh = VaDE(modalities=["audio"], n_clusters=3, pretrain_epochs=1)
+    seen = []
+    fresh_init = fresh.init_mixture
+    fresh.init_mixture = lambda: (seen.append(fresh.current_epoch), fresh_init())[1]
+    trainer.fit(fresh, datamodule=dm)
+    assert seen == [1] and fresh.pretrained

@@ -25,7 +25,11 @@ def pairwise_distances(X, scale: str = "none") -> np.ndarray:
 
 
 def switching_distance(za, zv, scale: str = "none") -> np.ndarray:
-    """d(Si, Sj) = min(||za_i - za_j||, ||zv_i - zv_j||): two sequences are close if either modality says so."""
+    """d(Si, Sj) = min(||za_i - za_j||, ||zv_i - zv_j||): two sequences are close if either modality says so.
+
+    >>> switching_distance([[0.0], [1.0], [10.0]], [[0.0], [5.0], [2.0]]).tolist()
+    [[0.0, 1.0, 2.0], [1.0, 0.0, 3.0], [2.0, 3.0, 0.0]]
+    """
     za, zv = as_features(za, "za"), as_features(zv, "zv")
     if len(za) != len(zv):
         raise ValueError(f"za and zv must have one row per sequence each, got {len(za)} and {len(zv)}")

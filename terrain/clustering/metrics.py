@@ -14,7 +14,11 @@ from terrain.clustering._validation import as_labels
 
 
 def nmi(labels_true, labels_pred) -> float:
-    """Normalised mutual information x 100 (arithmetic normalisation, scikit-learn's default)."""
+    """Normalised mutual information x 100 (arithmetic normalisation, scikit-learn's default).
+
+    >>> nmi([0, 0, 1, 1], [5, 5, 3, 3]), nmi([0, 0, 1, 1], [0, 1, 0, 1])
+    (100.0, 0.0)
+    """
     t, p = as_labels(labels_true, "labels_true"), as_labels(labels_pred, "labels_pred")
     if len(t) != len(p):
         raise ValueError(f"labels_true and labels_pred differ in length: {len(t)} vs {len(p)}")

@@ -18,14 +18,22 @@ def sequence_ids(frame_labels) -> np.ndarray:
 
 
 def sequence_bounds(frame_labels) -> np.ndarray:
-    """(n_sequences, 2) array of [start, end) frame indices."""
+    """(n_sequences, 2) array of [start, end) frame indices.
+
+    >>> sequence_bounds([2, 2, 0, 0, 0, 2]).tolist()
+    [[0, 2], [2, 5], [5, 6]]
+    """
     ids = sequence_ids(frame_labels)
     starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
     return np.stack([starts, np.r_[starts[1:], len(ids)]], axis=1)
 
 
 def sequence_means(X, ids) -> np.ndarray:
-    """Mean feature of each sequence (eq. 2): row s is the mean of X over the frames with ids == s."""
+    """Mean feature of each sequence (eq. 2): row s is the mean of X over the frames with ids == s.
+
+    >>> sequence_means([[0.0], [2.0], [10.0]], [0, 0, 1]).tolist()
+    [[1.0], [10.0]]
+    """
     ids = as_labels(ids, "ids")
     X = as_features(X, n_rows=len(ids))
     n = int(ids.max()) + 1
@@ -38,7 +46,11 @@ def sequence_means(X, ids) -> np.ndarray:
 
 
 def merge_short_sequences(frame_labels, min_frames: int) -> np.ndarray:
-    """Relabel runs shorter than ``min_frames`` with the label of the longer neighbouring run (flicker filter)."""
+    """Relabel runs shorter than ``min_frames`` with the label of the longer neighbouring run (flicker filter).
+
+    >>> merge_short_sequences([0, 0, 0, 1, 2, 2], 2).tolist()
+    [0, 0, 0, 0, 2, 2]
+    """
     labels = as_labels(frame_labels, "frame_labels").copy()
     if min_frames <= 1:
         return labels

@@ -22,10 +22,17 @@ def build_resnet(name: str, num_classes: int, weights_path: str | None = None) -
         if not path.is_file():
             raise FileNotFoundError(f"{path}: backbone weights file missing")
         state = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(state, dict):
+            raise ValueError(f"{path}: not a state_dict (a mapping of parameter names to tensors)")
+        own = net.state_dict()
         state = {k: v for k, v in state.items() if not k.startswith("fc.")}
-        missing, unexpected = net.load_state_dict(state, strict=False)
-        missing = [k for k in missing if not k.startswith("fc.")]
-        if missing or unexpected:
-            raise ValueError(f"{path}: not {name} weights (missing {missing[:3]}, unexpected {unexpected[:3]})")
+        missing = [k for k in own if k not in state and not k.startswith("fc.")]
+        unexpected = [k for k in state if k not in own]
+        wrong = [f"{k} {tuple(v.shape)} vs {tuple(own[k].shape)}" for k, v in state.items()
+                 if k in own and getattr(v, "shape", None) != own[k].shape]
+        if missing or unexpected or wrong:
+            raise ValueError(f"{path}: not {name} weights (missing {missing[:3]}, unexpected {unexpected[:3]}, "
+                             f"wrong shapes {wrong[:3]})")
+        net.load_state_dict(state, strict=False)
     net.fc = nn.Linear(net.fc.in_features, num_classes)
     return net

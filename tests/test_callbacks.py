@@ -1,0 +1,64 @@
+"""PseudoLabelCallback and the PseudoLabels it hands forward: computed once, never installed by the callback."""
+
+from __future__ import annotations
+
+import lightning as L
+import numpy as np
+import pytest
+
+from helpers import read_csv
+from terrain.callbacks import PseudoLabelCallback, PseudoLabels, cluster, encode_split
+from terrain.callbacks.pseudo_labels import for_scene
+from terrain.clustering import FeatureSwitchingClustering, FrameClustering, HungarianMap, PosteriorArgmax, nmi
+from terrain.datamodules import TerrainDataModule
+from terrain.models import AudioVisualVAE
+
+
+def test_cluster_scores_labels_baselines_and_the_class_map():
+    rng = np.random.default_rng(0)
+    truth = np.repeat([0, 1, 0, 1], 30)
+    feats = {"audio": rng.normal(truth[:, None] * 4.0, 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
+    result = cluster(feats, FeatureSwitchingClustering(None, n_sequence_components=2),
+                     {"audio_em": FrameClustering("em", ["audio"], None), "vade": PosteriorArgmax()}, truth, 2)
+    assert isinstance(result, PseudoLabels) and result.n_clusters == 2
+    assert result.metrics["nmi"] == nmi(truth, result.labels) == pytest.approx(100.0)
+    assert result.metrics["nmi_audio_em"] == nmi(truth, result.baseline_labels["audio_em"])
+    assert result.skipped_baselines == ["vade"]  # needs a key the features lack: listed, not silently dropped
+    assert result.metrics["n_sequences"] == 4 and result.sequence_ids.tolist() == np.repeat([0, 1, 2, 3], 30).tolist()
+    hmap = HungarianMap().fit(truth, result.labels, 2)
+    assert result.cluster_to_class() == hmap.mapping_.tolist()
+    assert result.metrics["mapped_accuracy"] == pytest.approx(100.0)
+    unlabelled = cluster(feats, FeatureSwitchingClustering(2, n_sequence_components=2), {}, None, 2)
+    assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics
+
+
+def test_for_scene_sizes_only_an_unset_cluster_count():
+    est = FeatureSwitchingClustering(n_clusters=None, linkage="complete")
+    sized = for_scene(est, 5)
+    assert sized.n_clusters == 5 and sized.linkage == "complete" and est.n_clusters is None  # a clone, not a mutation
+    fixed = FrameClustering(n_clusters=3)
+    assert for_scene(fixed, 5) is fixed and for_scene(PosteriorArgmax(), 5).get_params() == {"key": "vade_posterior"}
+
+
+def test_callback_hands_its_result_forward_and_leaves_the_datamodule_alone(tmp_path, tiny_scene, data_dir):
+    L.seed_everything(0)
+    dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0}}, data_dir=str(data_dir),
+                           cache_dir=str(data_dir / "cache"), batch_size=32, frame_stride=4, progress=False)
+    model = AudioVisualVAE(visual={"channels": [8, 16, 32, 32]})
+    cb = PseudoLabelCallback(FeatureSwitchingClustering(None), output_dir=tmp_path, log_embeddings=False,
+                             baselines={"audio_em": FrameClustering("em", ["audio"], None)})
+    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, callbacks=[cb])
+    trainer.fit(model, datamodule=dm)
+    assert dm.pseudo_labels is None  # installing is the pipeline's step, not a side effect of the callback
+    result = cb.result
+    # the labels are the clusterer's on the encoded train split, sized to the scene's class count
+    again = FeatureSwitchingClustering(4).fit_predict(encode_split(model, dm, "train"))
+    np.testing.assert_array_equal(result.labels, again)
+    assert set(result.metrics) >= {"nmi", "nmi_audio_em", "n_sequences", "mapped_accuracy"}
+    rows = read_csv(tmp_path / "pseudo_labels.csv")
+    assert len(rows) == 240 and [int(r["pseudo_label"]) for r in rows] == result.labels.tolist()
+    assert [r["label"] for r in rows] == [dm.classes[c] for c in dm.labels("train")]
+    dm.install_pseudo_labels(result.labels)
+    batch = next(iter(dm.stage_dataloader("classifier")))
+    np.testing.assert_array_equal(batch["pseudo_label"].numpy(), result.labels[batch["index"].numpy()])
