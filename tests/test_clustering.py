@@ -137,7 +137,9 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(n_clusters=None), "n_clusters is None: give a positive int or 'auto'"),
     (FeatureSwitchingClustering(n_sequence_components=-2), "n_sequence_components must be a positive int"),
     (FeatureSwitchingClustering(linkage="ward"), "linkage must be one of"),
-    (FeatureSwitchingClustering(scale="zscore"), "scale must be one of"),
+    (FeatureSwitchingClustering(scale="whiten"), "scale must be one of"),
+    (FeatureSwitchingClustering(lag_frames=-1), "lag_frames must be a non-negative int or 'auto'"),
+    (FeatureSwitchingClustering(n_init=0), "n_init must be a positive int"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
@@ -176,6 +178,7 @@ def test_estimators_clone_and_refit_to_the_same_labels(estimator):
     and set_params reaches fit (a parameter stored under another name would be lost by clone)."""
     feats = _two_terrains()
     labels = estimator.fit_predict(feats)
+    assert estimator.n_clusters_ == 2 and nmi(np.repeat([0, 1, 0, 1], 40), labels) == pytest.approx(100.0)
     twin = clone(estimator)
     assert twin.get_params() == estimator.get_params() and not hasattr(twin, "labels_")
     np.testing.assert_array_equal(twin.fit_predict(feats), labels)

@@ -21,7 +21,7 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from sklearn.base import clone
 
 from terrain.callbacks.figures import timeline_figure
-from terrain.clustering import HungarianMap, nmi
+from terrain.clustering import HungarianMap, nmi, sequence_ceiling_nmi
 from terrain.inference import map_batches
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
@@ -71,8 +71,14 @@ class PseudoLabels:
 
 
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
-            n_classes: int) -> PseudoLabels:
-    """Fit the clusterer (and the baselines that have their feature keys) and score everything against ``truth``."""
+            n_classes: int, lag_ceiling_nmi: float | None = None) -> PseudoLabels:
+    """Fit the clusterer (and the baselines that have their feature keys) and score everything against ``truth``.
+
+    Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
+    sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
+    could reach (``sequence_ceiling_nmi``), the applied camera-wheel lag, and for synthetic scenes the cap of a
+    lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
+    """
     start = time.perf_counter()
     model = for_scene(clusterer, n_classes).fit(features)
     baseline_labels, skipped = {}, []
@@ -86,18 +92,24 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                           sequence_ids=getattr(model, "sequence_ids_", None), features=dict(features),
                           baseline_labels=baseline_labels, skipped_baselines=skipped)
     metrics = {"n_clusters": float(result.n_clusters)}
-    if hasattr(model, "n_sequences_"):
-        metrics["n_sequences"] = float(model.n_sequences_)
+    for key, attr in (("n_sequences", "n_sequences_"), ("switch_visual_share", "visual_share_"),
+                      ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_")):
+        if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
+            metrics[key] = float(getattr(model, attr))
+    if lag_ceiling_nmi is not None:
+        metrics["lag_ceiling_nmi"] = float(lag_ceiling_nmi)
     if truth is not None:
         metrics["nmi"] = nmi(truth, result.labels)
         if result.audio_labels is not None:
             metrics["audio_sequence_nmi"] = nmi(truth, result.audio_labels)
+        if result.sequence_ids is not None:
+            metrics["sequence_ceiling_nmi"] = sequence_ceiling_nmi(truth, result.sequence_ids)
         for name, labels in baseline_labels.items():
             metrics[f"nmi_{name}"] = nmi(truth, labels)
         result.class_map = HungarianMap().fit(truth, result.labels, n_classes)
         metrics["mapped_accuracy"] = 100.0 * float((result.class_map.transform(result.labels) == truth).mean())
     result.metrics = metrics
-    result.seconds = time.perf_counter() - start
+    result.seconds = time.perf_counter() - start  # clustering only; the callback adds the encoding
     return result
 
 
@@ -139,8 +151,11 @@ class PseudoLabelCallback(L.Callback):
         dm = trainer.datamodule
         result = None
         if trainer.is_global_zero:
+            start = time.perf_counter()
+            ceiling = (dm.scene.lag_ceiling_nmi or {}).get("train")
             result = cluster(encode_split(pl_module, dm, "train"), self.clusterer, self.baselines if final else {},
-                             dm.labels("train"), dm.num_classes)
+                             dm.labels("train"), dm.num_classes, ceiling)
+            result.seconds = time.perf_counter() - start  # encoding included
         result = trainer.strategy.broadcast(result, src=0)
         if trainer.logger is not None:
             trainer.logger.log_metrics({f"cluster/{k}": v for k, v in result.metrics.items()},
