@@ -18,23 +18,20 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from terrain.callbacks import encode_split
-from terrain.clustering import FeatureSwitchingClustering, nmi
+from terrain.clustering import FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
 from terrain.models import AudioVisualVAE
 
-CANDIDATES = {
-    "ours (paper)": {},
-    "median": {"scale": "median"},
-    "anchor30": {"anchor_frames": 30},
-    "median+anchor30": {"scale": "median", "anchor_frames": 30},
-    "median+anchor30+2k": {"scale": "median", "anchor_frames": 30, "n_sequence_components": "2k"},
-    "median+smooth15": {"scale": "median", "min_sequence_frames": 15},
-    "median+smooth15+anchor30": {"scale": "median", "min_sequence_frames": 15, "anchor_frames": 30},
-    "median+smooth15+anchor30+2k": {"scale": "median", "min_sequence_frames": 15, "anchor_frames": 30,
-                                    "n_sequence_components": "2k"},
-    "no_switch+median+anchor30": {"switching": False, "scale": "median", "anchor_frames": 30},
-    "median+complete": {"scale": "median", "linkage": "complete"},
-    "median+anchor30+complete": {"scale": "median", "anchor_frames": 30, "linkage": "complete"},
-}
+# The unstated choices of the paper's method (latent scaling before eq. 3, EM components per terrain type) and
+# the additions of ours_plus (camera-wheel lag, outlier anchoring), scored on development scenes only.
+CANDIDATES = {"paper literal": {}}
+for scale in ("none", "median", "rank", "zscore"):
+    for per in (1, 2, 3, 4):
+        CANDIDATES[f"{scale} x{per}"] = {"scale": scale, "components_per_cluster": per, "n_init": 1 if per == 1 else 3}
+for scale in ("median", "zscore"):
+    for per in (2, 3):
+        base = {"scale": scale, "components_per_cluster": per, "n_init": 3}
+        CANDIDATES[f"{scale} x{per} lag"] = {**base, "lag_frames": "auto"}
+        CANDIDATES[f"{scale} x{per} lag anchor30"] = {**base, "lag_frames": "auto", "anchor_frames": 30}
 
 
 def main(roots: list[str]) -> None:
@@ -50,17 +47,16 @@ def main(roots: list[str]) -> None:
             k = dm.num_classes
             row = []
             for name, params in CANDIDATES.items():
-                params = dict(params)
-                if params.get("n_sequence_components") == "2k":
-                    params["n_sequence_components"] = 2 * k
-                labels = FeatureSwitchingClustering(k, random_state=int(cfg.seed), **params).fit_predict(features)
-                scores[name].append(nmi(dm.labels("train"), labels))
-                row.append(f"{scores[name][-1]:.1f}")
-            print(f"{dm.scene.name} seed {cfg.seed}: " + ", ".join(f"{n} {v}" for n, v in zip(CANDIDATES, row)),
+                fitted = FeatureSwitchingClustering(k, random_state=int(cfg.seed), **params).fit(features)
+                scores[name].append(nmi(dm.labels("train"), fitted.labels_))
+                ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
+                row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
+                           f"{f', lag {fitted.lag_frames_}' if params.get('lag_frames') == 'auto' else ''})")
+            print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(CANDIDATES, row)),
                   flush=True)
-    print("\n| variant | mean NMI | runs |\n|---|---|---|")
+    print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")
     for name, values in scores.items():
-        print(f"| {name} | {statistics.fmean(values):.1f} | {len(values)} |")
+        print(f"| {name} | {statistics.fmean(values):.1f} | {min(values):.1f} | {len(values)} |")
 
 
 if __name__ == "__main__":

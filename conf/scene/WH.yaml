@@ -4,3 +4,4 @@ name: WH
 synthetic:
   size: ${scene_size}
   seed: 0
+  nuisance: hard  # hard | paper (terrain/synthetic/nuisance.py)

@@ -1,12 +1,14 @@
 """Clustering of per-frame latent features into pseudo labels: numpy / scikit-learn / scipy only (no torch).
 
-Each step stands alone (``sequences``, ``affinity``, ``agglomerative``, ``mixture``); ``estimators`` composes them
-into the clusterers the configs name; ``metrics`` evaluates.
+Each step stands alone (``sequences``, ``affinity``, ``agglomerative``, ``mixture``, ``lag``); ``estimators`` composes
+them into the clusterers the configs name; ``metrics`` evaluates and ``diagnostics`` explains.
 """
 
 from terrain.clustering.affinity import concat_distance, pairwise_distances, switching_distance
 from terrain.clustering.agglomerative import agglomerate, weighted_silhouette
+from terrain.clustering.diagnostics import sequence_ceiling_nmi, visual_share
 from terrain.clustering.estimators import FeatureSwitchingClustering, FrameClustering, PosteriorArgmax
+from terrain.clustering.lag import LagEstimate, estimate_lag, shift_earlier
 from terrain.clustering.metrics import HungarianMap, nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_bounds, sequence_ids, sequence_means
@@ -14,5 +16,6 @@ from terrain.clustering.sequences import merge_short_sequences, sequence_bounds,
 __all__ = [
     "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
     "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "nmi", "fit_gmm",
-    "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means",
+    "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
+    "visual_share", "LagEstimate", "estimate_lag", "shift_earlier",
 ]

@@ -4,24 +4,44 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.distance import cdist
+from scipy.stats import rankdata
 
 from terrain.clustering._validation import as_features
 
-SCALES = ("none", "median")
+# How two latent spaces are put on one footing before eq. 3 takes the minimum of their distances:
+#   none    raw Euclidean distances (the paper's literal eq. 3)
+#   median  each matrix divided by its median off-diagonal distance
+#   rank    each off-diagonal distance replaced by its rank among them, in (0, 1]
+#   zscore  (applied to the latents by FeatureSwitchingClustering) every latent dimension standardised over the
+#           frames and divided by sqrt(dimensions): unit expected squared distance per modality
+SCALES = ("none", "median", "rank", "zscore")
+MATRIX_SCALES = ("none", "median", "rank")
 
 
 def pairwise_distances(X, scale: str = "none") -> np.ndarray:
-    """Euclidean distance matrix; ``scale="median"`` divides by the median off-diagonal distance, which puts two
-    latent spaces on one footing before eq. 3 takes their minimum."""
+    """Euclidean distance matrix of the rows of X, scaled as ``scale`` says (one of MATRIX_SCALES)."""
     X = as_features(X)
     D = cdist(X, X)
+    if scale not in MATRIX_SCALES:
+        raise ValueError(f"scale must be one of {MATRIX_SCALES} for a distance matrix, got {scale!r}")
+    off = ~np.eye(len(D), dtype=bool)
     if scale == "median":
-        off = D[~np.eye(len(D), dtype=bool)]
-        med = np.median(off) if off.size else 0.0
+        med = np.median(D[off]) if off.any() else 0.0
         D = D / med if med > 0 else D
-    elif scale != "none":
-        raise ValueError(f"scale must be one of {SCALES}, got {scale!r}")
+    elif scale == "rank" and off.any():
+        D = D.copy()
+        D[off] = rankdata(D[off]) / off.sum()
     return D
+
+
+def standardise(X) -> np.ndarray:
+    """Every column to zero mean and unit variance over the rows, divided by sqrt(columns) (``scale="zscore"``).
+
+    >>> round(float((standardise([[0.0, 10.0], [2.0, 30.0]]) ** 2).sum(1).mean()), 6)  # squared norm per row
+    1.0
+    """
+    X = as_features(X)
+    return (X - X.mean(0)) / (X.std(0) + 1e-12) / np.sqrt(X.shape[1])
 
 
 def switching_distance(za, zv, scale: str = "none") -> np.ndarray:

@@ -14,8 +14,10 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
 
 from terrain.clustering._validation import as_features
-from terrain.clustering.affinity import SCALES, concat_distance, switching_distance
+from terrain.clustering.affinity import SCALES, concat_distance, pairwise_distances, standardise, switching_distance
 from terrain.clustering.agglomerative import LINKAGES, agglomerate
+from terrain.clustering.diagnostics import visual_share
+from terrain.clustering.lag import estimate_lag, shift_earlier
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_ids, sequence_means
 
@@ -57,21 +59,32 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     n_clusters : int or "auto"
         Terrain types; ``"auto"`` picks 2..``max_clusters`` by frame-weighted silhouette.
     n_sequence_components : int, "auto" or None
-        EM components for sequence detection (eq. 1); None = ``n_clusters``, ``"auto"`` = by BIC.
+        EM components for sequence detection (eq. 1); ``"auto"`` = by BIC; None = ``components_per_cluster``
+        times ``n_clusters`` (the paper does not state it; over-segmenting is its premise).
+    components_per_cluster : int
+        See ``n_sequence_components``.
+    n_init : int
+        EM restarts of the sequence EM (the best likelihood is kept).
     covariance_type : str
         Of the sequence EM (scikit-learn's GaussianMixture).
     linkage : {"average", "complete", "single"}
         Of the agglomerative step on the precomputed eq. 3 matrix.
     switching : bool
         False is the paper's "w/o feature switching" (Euclidean distance on [za, zv]).
-    scale : {"none", "median"}
-        "median" (not in the paper) divides each modality's distances by their median before combining them.
+    scale : {"none", "median", "rank", "zscore"}
+        How the two modalities' distances are put on one footing before they are combined (terrain/clustering/
+        affinity.py); "none" is the paper's literal eq. 3.
     min_sequence_frames : int
         > 1 (not in the paper): EM runs shorter than this are merged into a neighbour (flicker filter).
     anchor_frames : int
         > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative step; shorter
         ones (stops, chatter, flicker) join the cluster they are closest to on average, so that an outlier
         sequence cannot take a cluster of its own.
+    lag_frames : int or "auto"
+        (not in the paper) Audio frame t + lag is paired with camera frame t before sequences are found: the
+        microphone hears the floor the camera saw lag frames earlier. "auto" estimates it (terrain.clustering.lag).
+    max_lag_frames : int
+        Upper bound of the "auto" estimate.
     max_clusters : int
         Upper bound for the ``"auto"`` counts.
     random_state : int
@@ -91,16 +104,27 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Number of sequences.
     n_clusters_ : int
         Number of clusters found.
+    visual_share_ : float
+        Share of sequence pairs whose eq. 3 minimum is the visual distance (after scaling).
+    lag_frames_ : int
+        The lag applied (estimated when ``lag_frames="auto"``).
+    lag_gain_ : float
+        NMI gain of the estimated lag over none (NaN unless estimated).
     """
 
     feature_keys = LATENT_KEYS
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
-                 min_sequence_frames: int = 1, anchor_frames: int = 0, max_clusters: int = 10,
+                 min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
+                 n_init: int = 1, lag_frames: int | str = 0, max_lag_frames: int = 90, max_clusters: int = 10,
                  random_state: int = 0):
         self.n_clusters = n_clusters
         self.n_sequence_components = n_sequence_components
+        self.components_per_cluster = components_per_cluster
+        self.n_init = n_init
+        self.lag_frames = lag_frames
+        self.max_lag_frames = max_lag_frames
         self.covariance_type = covariance_type
         self.linkage = linkage
         self.switching = switching
@@ -118,16 +142,42 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"linkage must be one of {LINKAGES}, got {self.linkage!r}")
         if self.scale not in SCALES:
             raise ValueError(f"scale must be one of {SCALES}, got {self.scale!r}")
+        for name in ("components_per_cluster", "n_init", "max_lag_frames"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):
+            raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
+
+    def _components(self) -> int | str:
+        if self.n_sequence_components is not None:
+            return self.n_sequence_components
+        if self.n_clusters == "auto":
+            return "auto"
+        return self.components_per_cluster * self.n_clusters
 
     def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FeatureSwitchingClustering":
         self._validate()
         za, zv = _features(X, self.feature_keys)
-        components = self.n_sequence_components or self.n_clusters
-        self.audio_labels_ = fit_gmm(za, components, self.covariance_type, self.random_state, self.max_clusters)
+        if self.scale == "zscore":
+            za, zv = standardise(za), standardise(zv)
+        self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
+        if self.lag_frames == "auto":
+            k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
+            lag = estimate_lag(za, zv, min(self.max_lag_frames, len(za) // 2 - 1), k, self.random_state)
+            self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
+        za = shift_earlier(za, self.lag_frames_)
+        self.audio_labels_ = fit_gmm(za, self._components(), self.covariance_type, self.random_state,
+                                     self.max_clusters, self.n_init)
         smoothed = merge_short_sequences(self.audio_labels_, self.min_sequence_frames)
         self.sequence_ids_ = sequence_ids(smoothed)
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
-        D = switching_distance(ma, mv, self.scale) if self.switching else concat_distance(ma, mv, self.scale)
+        matrix_scale = "none" if self.scale == "zscore" else self.scale
+        if self.switching:
+            D = switching_distance(ma, mv, matrix_scale)
+        else:
+            D = concat_distance(ma, mv, matrix_scale)
+        self.visual_share_ = visual_share(pairwise_distances(ma, matrix_scale), pairwise_distances(mv, matrix_scale))
         counts = np.bincount(self.sequence_ids_)
         anchors = counts >= self.anchor_frames
         if anchors.sum() < 2:  # too few long sequences: every sequence is an anchor

@@ -9,17 +9,17 @@ from sklearn.mixture import GaussianMixture
 
 
 def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full", random_state: int = 0,
-            max_components: int = 10) -> np.ndarray:
+            max_components: int = 10, n_init: int = 1) -> np.ndarray:
     """EM labels per row; ``"auto"`` picks the component count by BIC (the mixture's own model selection)."""
     if n_components == "auto":
-        fits = [_gmm(X, k, covariance_type, random_state) for k in range(1, min(max_components, len(X)) + 1)]
+        fits = [_gmm(X, k, covariance_type, random_state, n_init) for k in range(1, min(max_components, len(X)) + 1)]
         best = min(fits, key=lambda g: g.bic(X))
         return best.predict(X)
-    return _gmm(X, int(n_components), covariance_type, random_state).predict(X)
+    return _gmm(X, min(int(n_components), len(X)), covariance_type, random_state, n_init).predict(X)
 
 
-def _gmm(X, k, covariance_type, random_state) -> GaussianMixture:
-    return GaussianMixture(n_components=k, covariance_type=covariance_type, reg_covar=1e-4, n_init=1,
+def _gmm(X, k, covariance_type, random_state, n_init=1) -> GaussianMixture:
+    return GaussianMixture(n_components=k, covariance_type=covariance_type, reg_covar=1e-4, n_init=n_init,
                            random_state=random_state).fit(X)
 
 

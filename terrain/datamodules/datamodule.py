@@ -42,17 +42,18 @@ def resolve_scene_dir(name: str, data_dir: str | Path, synthetic: Mapping[str, A
     """Where a scene lives; a synthetic scene is generated there on first use.
 
     Recorded scenes: ``path`` if given, else ``<data_dir>/<name>``. Synthetic scenes:
-    ``<data_dir>/synthetic/<name>_<size>_seed<seed>``.
+    ``<data_dir>/synthetic/<name>_<size>[_<nuisance>]_seed<seed>``.
     """
     if synthetic:
         # imported here: the simulator writes scenes with this package's scene format, so it imports us
         from terrain.synthetic import generate_scene, synthetic_scene_dir
 
         size, seed = synthetic.get("size", "default"), int(synthetic.get("seed", 0))
-        scene_dir = synthetic_scene_dir(data_dir, name, size, seed)
+        nuisance = synthetic.get("nuisance", "hard")
+        scene_dir = synthetic_scene_dir(data_dir, name, size, seed, nuisance)
         if not (scene_dir / "scene.yaml").is_file():
             generate_scene(scene_dir, name, size=size, seed=seed, classes=synthetic.get("classes"),
-                           frames=synthetic.get("frames"))
+                           frames=synthetic.get("frames"), nuisance=nuisance)
         return scene_dir
     scene_dir = Path(path) if path else Path(data_dir) / name
     if not (scene_dir / "scene.yaml").is_file():

@@ -39,6 +39,7 @@ class SceneInfo:
     fps: float
     classes: tuple[str, ...]
     root: Path
+    lag_ceiling_nmi: dict | None = None  # synthetic scenes: per split, the cap of a lag-blind audio-led labelling
 
     def split_dir(self, split: str) -> Path:
         return self.root / split
@@ -67,7 +68,10 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
         raise SceneFormatError(f"{path}: 'classes' must be a list of non-empty names, got {classes!r}")
     if len(set(classes)) != len(classes):
         raise SceneFormatError(f"{path}: 'classes' lists a name twice: {classes}")
-    return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir)
+    synthetic = meta.get("synthetic") if isinstance(meta.get("synthetic"), dict) else {}
+    ceiling = synthetic.get("lag_ceiling_nmi")
+    return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir,
+                     lag_ceiling_nmi=dict(ceiling) if isinstance(ceiling, dict) else None)
 
 
 # --------------------------------------------------------------------------------------------------- frames

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from terrain.synthetic.nuisance import NUISANCES, Nuisance
 from terrain.synthetic.route import CAMERA_NEAR_M, FPS, FRAME_H, FRAME_W, M_PER_PX, Route
 
 if TYPE_CHECKING:
@@ -191,7 +192,8 @@ def _draw_wall(frame: np.ndarray, ev: _Event, i: int) -> None:
     frame[:, max(0, edge - 5):min(FRAME_W, edge + 5)] = (0.2, 0.18, 0.16)  # baseboard
 
 
-def render_frames(rng: np.random.Generator, classes: list[TerrainClass], route: Route):
+def render_frames(rng: np.random.Generator, classes: list[TerrainClass], route: Route,
+                  nz: Nuisance = NUISANCES["hard"]):
     """Yield (RGB uint8 frame, index of the segment at the image centre) for every frame."""
     strip, seg_map = render_ground(rng, classes, route)
     origin = route.segments[0].start_m
@@ -201,8 +203,8 @@ def render_frames(rng: np.random.Generator, classes: list[TerrainClass], route: 
         + 0.05 * np.sin(2 * np.pi * t / rng.uniform(5, 9))
     cast = 1.0 + 0.04 * np.sin(2 * np.pi * t[:, None] / rng.uniform(30, 60, size=3) + rng.uniform(0, 6, size=3))
     lateral = MARGIN_PX + (MARGIN_PX * 0.6) * np.sin(2 * np.pi * t / rng.uniform(8, 15))
-    people = _events(rng, n, every_s=15.0, dur_s=(1.0, 3.0))
-    walls = _events(rng, n, every_s=25.0, dur_s=(3.0, 10.0))
+    people = _events(rng, n, every_s=nz.people_every_s, dur_s=(1.0, 3.0))
+    walls = _events(rng, n, every_s=nz.walls_every_s, dur_s=(3.0, 10.0))
     yy, xx = np.mgrid[0:FRAME_H, 0:FRAME_W]
     vignette = (1.0 - 0.25 * (((xx - FRAME_W / 2) / FRAME_W) ** 2 + ((yy - FRAME_H / 2) / FRAME_H) ** 2))[..., None]
     for i in range(n):

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.signal import lfilter
 
+from terrain.synthetic.nuisance import NUISANCES, Nuisance
+
 if TYPE_CHECKING:
     from terrain.synthetic.library import TerrainClass
 
@@ -48,16 +50,16 @@ class Route:
         return self.segment_at(self.frame_wheel_m)
 
 
-def _speed_profile(rng: np.random.Generator, duration_s: float, rate: float) -> np.ndarray:
+def _speed_profile(rng: np.random.Generator, duration_s: float, rate: float, nz: Nuisance) -> np.ndarray:
     """Cruise at changing speeds with occasional stops, first-order smoothed (tau 0.4 s)."""
     n = int(math.ceil(duration_s * rate)) + 1
     target = np.empty(n, dtype=np.float64)
     t = 0
     while t < n:
-        if t > 0 and rng.random() < 0.15:
-            length, value = rng.uniform(1.5, 4.0), 0.0
+        if t > 0 and rng.random() < nz.stop_prob:
+            length, value = rng.uniform(*nz.stop_s), 0.0
         else:
-            length, value = rng.uniform(3.0, 9.0), rng.uniform(0.5, 1.2)  # walking pace
+            length, value = rng.uniform(*nz.cruise_s), rng.uniform(*nz.cruise_m_s)
         k = int(length * rate)
         target[t:t + k] = value
         t += k
@@ -67,13 +69,13 @@ def _speed_profile(rng: np.random.Generator, duration_s: float, rate: float) -> 
 
 
 def make_route(rng: np.random.Generator, classes: list[TerrainClass], n_frames: int, segment_m: tuple[float, float],
-               layout: list[dict] | None = None, speed: float | None = None) -> Route:
+               layout: list[dict] | None = None, speed: float | None = None, nz: Nuisance = NUISANCES["hard"]) -> Route:
     """Speed profile and terrain segments. ``layout`` (cls, look, heading, length per segment) and a constant
-    ``speed`` replace the random draws, for controlled experiments and tests."""
+    ``speed`` replace the random draws, for controlled experiments and tests; ``nz`` sets speeds and stops."""
     duration = n_frames / FPS
     # speed at 100 Hz, integrated; then interpolated to audio samples and frames
     ctrl_rate = 100.0
-    speed_ctrl = _speed_profile(rng, duration + 1.0, ctrl_rate)
+    speed_ctrl = _speed_profile(rng, duration + 1.0, ctrl_rate, nz)
     if speed is not None:
         speed_ctrl = np.full_like(speed_ctrl, speed)
     pos_ctrl = np.concatenate([[0.0], np.cumsum(speed_ctrl[:-1]) / ctrl_rate])

@@ -10,7 +10,10 @@ from tqdm.auto import tqdm
 
 from terrain.datamodules.scene import SPLITS, write_scene_info, write_split
 from terrain.io import atomic_directory
+from terrain.clustering.metrics import nmi
 from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
+from terrain.synthetic.nuisance import NUISANCES, Nuisance
+from terrain.synthetic.nuisance import nuisance as get_nuisance
 from terrain.synthetic.looks import render_frames
 from terrain.synthetic.route import AUDIO_RATE, CAMERA_NEAR_M, FPS, FRAME_H, M_PER_PX, make_route
 from terrain.synthetic.sounds import synthesize_audio
@@ -28,24 +31,31 @@ SIZES = {
 }
 
 
-def synthetic_scene_dir(data_dir: str | Path, name: str, size: str = "default", seed: int = 0) -> Path:
-    return Path(data_dir) / "synthetic" / f"{name}_{size}_seed{seed}"
+def synthetic_scene_dir(data_dir: str | Path, name: str, size: str = "default", seed: int = 0,
+                        nuisance: str = "hard") -> Path:
+    """``<data_dir>/synthetic/<name>_<size>[_<nuisance>]_seed<seed>`` (``hard`` keeps the name it always had)."""
+    tag = "" if nuisance == "hard" else f"_{nuisance}"
+    return Path(data_dir) / "synthetic" / f"{name}_{size}{tag}_seed{seed}"
 
 
 def simulate_split(class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float], seed: int,
-                   scene_name: str, split: str, layout: list[dict] | None = None, speed: float | None = None):
+                   scene_name: str, split: str, layout: list[dict] | None = None, speed: float | None = None,
+                   nz: Nuisance = NUISANCES["hard"]):
     """(route, audio, iterator of (frame, segment at the image centre)) for one split, all from one seed."""
     ss = np.random.SeedSequence([seed, zlib.crc32(scene_name.encode()), SPLITS.index(split), GENERATOR_VERSION])
     rng = np.random.default_rng(ss)
     classes = [CLASS_LIBRARY[c] for c in class_names]
-    route = make_route(rng, classes, n_frames, segment_m, layout, speed)
-    audio = synthesize_audio(np.random.default_rng(ss.spawn(1)[0]), classes, route)
-    return route, audio, render_frames(rng, classes, route)
+    route = make_route(rng, classes, n_frames, segment_m, layout, speed, nz)
+    audio = synthesize_audio(np.random.default_rng(ss.spawn(1)[0]), classes, route, nz)
+    return route, audio, render_frames(rng, classes, route, nz)
 
 
 def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float],
-                   seed: int, scene_name: str, split: str, as_frames_folder: bool = False) -> None:
-    route, audio, rendered = simulate_split(class_names, n_frames, segment_m, seed, scene_name, split)
+                   seed: int, scene_name: str, split: str, as_frames_folder: bool = False,
+                   nz: Nuisance = NUISANCES["hard"]) -> float:
+    """Write one split; returns its lag ceiling: the NMI (x100) of the terrain under the wheel against the
+    camera's labels, i.e. the best any labelling that follows the microphone without lag compensation can score."""
+    route, audio, rendered = simulate_split(class_names, n_frames, segment_m, seed, scene_name, split, nz=nz)
     labels: list[str] = []
 
     def frames():
@@ -56,14 +66,17 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
 
     # labels fill while the frames are written; write_split reads them afterwards
     write_split(split_dir, frames(), audio, AUDIO_RATE, FPS, labels=labels, as_frames_folder=as_frames_folder)
+    under_wheel = [route.segments[s].cls for s in route.frame_wheel_segment]
+    return nmi([class_names.index(c) for c in labels], under_wheel)
 
 
 def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed: int = 0,
                    classes: tuple[str, ...] | None = None, frames: dict[str, int] | None = None,
-                   as_frames_folder: bool = False) -> Path:
+                   as_frames_folder: bool = False, nuisance: str = "hard") -> Path:
     """Write a synthetic scene (both splits) to ``scene_dir`` atomically; returns ``scene_dir``.
 
-    ``name`` selects the class list of one of the paper's scenes unless ``classes`` is given.
+    ``name`` selects the class list of one of the paper's scenes unless ``classes`` is given; ``nuisance`` is a
+    preset of terrain/synthetic/nuisance.py.
     """
     scene_dir = Path(scene_dir)
     if (scene_dir / "scene.yaml").is_file():
@@ -77,15 +90,17 @@ def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed
     unknown = [c for c in classes if c not in CLASS_LIBRARY]
     if unknown:
         raise ValueError(f"no synthetic model for classes {unknown}; known: {sorted(CLASS_LIBRARY)}")
+    nz = get_nuisance(nuisance)
     counts = {s: (frames or {}).get(s, SIZES[size][s]) for s in SPLITS}
-    log.info("generating synthetic scene %s (%s, seed %d) in %s", name, size, seed, scene_dir)
+    segment_m = nz.segment_m or SIZES[size]["segment_m"]
+    log.info("generating synthetic scene %s (%s, %s nuisance, seed %d) in %s", name, size, nuisance, seed, scene_dir)
     with atomic_directory(scene_dir) as tmp:
-        for split in SPLITS:
-            generate_split(tmp / split, tuple(classes), counts[split], SIZES[size]["segment_m"], seed, name, split,
-                           as_frames_folder)
+        ceilings = {split: generate_split(tmp / split, tuple(classes), counts[split], segment_m, seed, name, split,
+                                          as_frames_folder, nz) for split in SPLITS}
         write_scene_info(tmp, name, FPS, classes, extra={
             "synthetic": {"generator_version": GENERATOR_VERSION, "size": size, "seed": seed, "frames": counts,
-                          "audio_rate": AUDIO_RATE, "camera_lead_m": CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2,
-                          "labels": "terrain at the image centre"},
+                          "nuisance": nuisance, "audio_rate": AUDIO_RATE,
+                          "camera_lead_m": CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2,
+                          "labels": "terrain at the image centre", "lag_ceiling_nmi": ceilings},
         })
     return scene_dir

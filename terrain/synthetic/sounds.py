@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.signal import lfilter
 
+from terrain.synthetic.nuisance import NUISANCES, Nuisance
 from terrain.synthetic.route import AUDIO_RATE, Route, Segment
 
 if TYPE_CHECKING:
@@ -64,7 +65,8 @@ def _add_impulse(out: np.ndarray, at: int, ir: np.ndarray, amp: float) -> None:
         out[at:end] += amp * ir[:end - at]
 
 
-def synthesize_audio(rng: np.random.Generator, classes: list[TerrainClass], route: Route) -> np.ndarray:
+def synthesize_audio(rng: np.random.Generator, classes: list[TerrainClass], route: Route,
+                     nz: Nuisance = NUISANCES["hard"]) -> np.ndarray:
     n = len(route.wheel_m)
     sr = AUDIO_RATE
     out = np.zeros(n + 8192, dtype=np.float64)
@@ -125,7 +127,7 @@ def synthesize_audio(rng: np.random.Generator, classes: list[TerrainClass], rout
     hum_amp = 0.004 * (1 + 0.3 * np.sin(2 * np.pi * t / 17.0))
     out += hum_amp * (np.sin(2 * np.pi * 60 * t) + 0.5 * np.sin(2 * np.pi * 120 * t) + 0.25 * np.sin(2 * np.pi * 180 * t))
     out += 0.002 * rng.standard_normal(n)
-    out += _chatter(rng, n)
+    out += _chatter(rng, n, nz)
     return np.clip(0.6 * out, -1.0, 1.0).astype(np.float32)  # fixed gain: headroom for impacts, levels comparable
 
 
@@ -138,14 +140,14 @@ def _resonator(f: float, bw: float, sr: int):
     return [1 - r], [1, -2 * r * math.cos(2 * math.pi * f / sr), r * r]
 
 
-def _chatter(rng: np.random.Generator, n: int) -> np.ndarray:
+def _chatter(rng: np.random.Generator, n: int, nz: Nuisance) -> np.ndarray:
     """Speech-like bursts: a jittered glottal pulse train through changing formants, syllable by syllable."""
     sr = AUDIO_RATE
     out = np.zeros(n)
-    t = int(rng.exponential(12.0 * sr))
+    t = int(rng.exponential(nz.chatter_first_s * sr))
     while t < n:
-        dur = int(rng.uniform(1.5, 5.0) * sr)
-        level = rng.uniform(0.03, 0.09)
+        dur = int(rng.uniform(*nz.chatter_s) * sr)
+        level = rng.uniform(*nz.chatter_level)
         f0 = rng.uniform(100, 230)
         s = t
         while s < min(n, t + dur):
@@ -162,5 +164,5 @@ def _chatter(rng: np.random.Generator, n: int) -> np.ndarray:
             end = min(n, s + syl)
             out[s:end] += y[:end - s]
             s += syl + int(rng.uniform(0.0, 0.12) * sr)
-        t += dur + int(rng.exponential(15.0 * sr))
+        t += dur + int(rng.exponential(nz.chatter_every_s * sr))
     return out

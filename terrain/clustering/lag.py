@@ -1,0 +1,51 @@
+"""The camera -> wheel lag, estimated from the data alone (not in the paper).
+
+The camera sees the floor ahead; the microphone hears it when the wheel gets there, L frames later. Labels are
+what the camera shows, so a labelling that follows the audio is late by L frames. The estimate: cluster the audio
+frames and the visual frames separately (K-means), and take the shift L in 0..max_lag at which the audio
+clustering of frame t + L agrees best (NMI) with the visual clustering of frame t. No ground truth is used; a
+modality without terrain structure gives a flat curve, reported as a small ``gain``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.cluster import KMeans
+
+from terrain.clustering._validation import as_features
+from terrain.clustering.metrics import nmi
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    frames: int  # audio frame t + frames belongs with camera frame t
+    gain: float  # NMI at the estimate minus NMI at zero lag (x100): how much the shift improves agreement
+    curve: np.ndarray  # agreement NMI for every shift 0..max_lag
+
+
+def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters: int,
+                 random_state: int = 0) -> LagEstimate:
+    """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring."""
+    audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
+    n = len(audio)
+    if not 0 <= max_lag < n // 2:
+        raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}), got {max_lag}")
+    la = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(audio)
+    lv = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(visual)
+    curve = np.array([nmi(lv[:n - lag], la[lag:]) for lag in range(max_lag + 1)])
+    best = int(np.argmax(curve))
+    return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
+
+
+def shift_earlier(X: np.ndarray, frames: int) -> np.ndarray:
+    """Row t of the result is row t + ``frames`` of X; the last rows repeat the final one.
+
+    >>> shift_earlier(np.arange(5.0)[:, None], 2).ravel().tolist()
+    [2.0, 3.0, 4.0, 4.0, 4.0]
+    """
+    X = np.asarray(X)
+    if frames <= 0:
+        return X
+    return np.concatenate([X[frames:], np.repeat(X[-1:], min(frames, len(X)), axis=0)])[:len(X)]

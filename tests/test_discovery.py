@@ -1,0 +1,125 @@
+"""Discovery diagnostics and mechanisms: scaling for eq. 3, over-segmenting sequences, the camera-wheel lag, the
+nuisance presets of the simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from terrain.clustering import (FeatureSwitchingClustering, estimate_lag, nmi, pairwise_distances,
+                                sequence_ceiling_nmi, shift_earlier, visual_share)
+from terrain.clustering.affinity import standardise
+
+
+def _scene_latents(lag: int = 0, visual_scale: float = 1.0, seed: int = 0):
+    """Per-frame latents of a route A B A B C ...: vision sees the class of frame t, audio hears that of t - lag."""
+    rng = np.random.default_rng(seed)
+    truth = np.repeat([0, 1, 0, 2, 1, 2, 0, 1], 60)
+    centres_a = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
+    centres_v = visual_scale * np.array([[0.0, 0.0, 3.0], [3.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
+    heard = np.r_[np.full(lag, truth[0]), truth[:len(truth) - lag]]
+    za = centres_a[heard] + rng.normal(0, 0.3, (len(truth), 2))
+    zv = centres_v[truth] + rng.normal(0, 0.3 * visual_scale, (len(truth), 3))
+    return truth, {"audio": za, "visual": zv}
+
+
+def test_sequence_ceiling_is_the_best_merge_of_the_sequences():
+    truth = np.repeat([0, 1, 0, 1], 10)
+    assert sequence_ceiling_nmi(truth, np.repeat([0, 1, 2, 3], 10)) == pytest.approx(100.0)
+    mixed = np.r_[np.zeros(15, int), np.ones(25, int)]  # sequence 0 takes 5 frames of class 1
+    assert sequence_ceiling_nmi(truth, mixed) == pytest.approx(nmi(truth, np.r_[np.zeros(15, int), np.ones(25, int)]))
+
+
+def test_visual_share_shows_which_modality_decides_eq3():
+    """At 10x the audio's scale vision never decides the raw minimum; every scaling brings it back into play."""
+    truth, feats = _scene_latents(visual_scale=10.0)
+    seq = np.repeat(np.arange(8), 60)
+    ma = np.stack([feats["audio"][seq == s].mean(0) for s in range(8)])
+    mv = np.stack([feats["visual"][seq == s].mean(0) for s in range(8)])
+    assert visual_share(pairwise_distances(ma), pairwise_distances(mv)) == 0.0
+    for scale in ("median", "rank"):
+        assert 0.2 < visual_share(pairwise_distances(ma, scale), pairwise_distances(mv, scale)) < 0.8
+    za, zv = standardise(feats["audio"]), standardise(feats["visual"])
+    ma = np.stack([za[seq == s].mean(0) for s in range(8)])
+    mv = np.stack([zv[seq == s].mean(0) for s in range(8)])
+    assert 0.2 < visual_share(pairwise_distances(ma), pairwise_distances(mv)) < 0.8
+    fitted = FeatureSwitchingClustering(3, scale="none").fit(feats)
+    assert fitted.visual_share_ == visual_share(*[pairwise_distances(
+        np.stack([z[fitted.sequence_ids_ == s].mean(0) for s in range(fitted.n_sequences_)]))
+        for z in (feats["audio"], feats["visual"])])
+
+
+def test_more_components_per_cluster_over_segment():
+    truth, feats = _scene_latents()
+    one = FeatureSwitchingClustering(3, components_per_cluster=1, random_state=0).fit(feats)
+    three = FeatureSwitchingClustering(3, components_per_cluster=3, n_init=2, random_state=0).fit(feats)
+    assert len(np.unique(three.audio_labels_)) > len(np.unique(one.audio_labels_)) == 3
+    assert three.n_sequences_ >= one.n_sequences_
+    assert FeatureSwitchingClustering(3, n_sequence_components=2, components_per_cluster=5).fit(feats) \
+        .audio_labels_.max() < 2  # an explicit count wins
+
+
+def test_lag_is_estimated_and_compensated():
+    truth, feats = _scene_latents(lag=25)
+    est = estimate_lag(feats["audio"], feats["visual"], max_lag=60, n_clusters=3)
+    assert abs(est.frames - 25) <= 1 and est.gain > 10 and len(est.curve) == 61
+    np.testing.assert_array_equal(shift_earlier(feats["audio"], 25)[:-25], feats["audio"][25:])
+    blind = FeatureSwitchingClustering(3, scale="zscore").fit(feats)
+    aligned = FeatureSwitchingClustering(3, scale="zscore", lag_frames="auto").fit(feats)
+    assert abs(aligned.lag_frames_ - 25) <= 1
+    assert nmi(truth, aligned.labels_) > nmi(truth, blind.labels_) + 5
+
+
+@pytest.mark.slow
+def test_lag_of_a_synthetic_scene_with_a_known_lead_is_recovered():
+    """The simulator's camera sees the floor 0.71 m ahead of the wheel; at a constant 0.8 m/s that is 26.6 frames.
+    The estimate uses only the scene's own features (MFCCs and the crops' colour statistics)."""
+    from terrain.datamodules.features import FeatureConfig, mfcc_per_frame
+    from terrain.synthetic import AUDIO_RATE, FPS, simulate_split
+    from terrain.synthetic.nuisance import NUISANCES
+    from terrain.synthetic.route import CAMERA_NEAR_M, FRAME_H, M_PER_PX
+
+    layout = [{"cls": c, "length": 3.0} for c in [0, 1, 2, 0, 2, 1, 0, 1, 2] * 2]
+    speed, n = 0.8, 900
+    route, audio, frames = simulate_split(("Tile", "Carpet", "Linoleum"), n, (3.0, 3.0), 0, "lag", "train",
+                                          layout=layout, speed=speed, nz=NUISANCES["paper"])
+    images = np.stack([f for f, _ in frames]).astype(np.float32)
+    visual = np.concatenate([images.mean((1, 2)), images.std((1, 2))], axis=1)
+    mfcc = mfcc_per_frame(audio, AUDIO_RATE, n, FPS, FeatureConfig())
+    lead = (CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2) / speed * FPS
+    est = estimate_lag(standardise(mfcc), standardise(visual), max_lag=90, n_clusters=3)
+    assert abs(est.frames - lead) <= 3, (est.frames, lead)
+
+
+def test_synthetic_scene_records_its_lag_ceiling(tiny_scene):
+    """scene.yaml's lag ceiling is the NMI of the terrain under the wheel against the camera's labels."""
+    from terrain.synthetic import SCENE_CLASSES, SIZES, simulate_split
+
+    meta = yaml.safe_load((tiny_scene / "scene.yaml").read_text())["synthetic"]
+    assert meta["nuisance"] == "hard" and set(meta["lag_ceiling_nmi"]) == {"train", "test"}
+    route, _, frames = simulate_split(SCENE_CLASSES["GHC"], 150, SIZES["tiny"]["segment_m"], 0, "GHC", "test")
+    camera = [route.segments[s].cls for _, s in frames]
+    wheel = [route.segments[s].cls for s in route.frame_wheel_segment]
+    assert meta["lag_ceiling_nmi"]["test"] == pytest.approx(nmi(camera, wheel))
+    assert meta["lag_ceiling_nmi"]["test"] < 90  # the wheel is behind the camera: a real cap
+
+
+def test_paper_nuisance_is_calmer_than_hard():
+    from terrain.synthetic import SCENE_CLASSES
+    from terrain.synthetic.nuisance import NUISANCES, nuisance
+    from terrain.synthetic.route import make_route
+    from terrain.synthetic.library import CLASS_LIBRARY
+
+    classes = [CLASS_LIBRARY[c] for c in SCENE_CLASSES["GHC"]]
+    stopped = {}
+    for name in ("hard", "paper"):
+        fractions = []
+        for seed in range(4):
+            route = make_route(np.random.default_rng(seed), classes, 5400, (4.0, 12.0), nz=NUISANCES[name])
+            fractions.append(float((route.frame_speed < 0.05).mean()))
+        stopped[name] = np.mean(fractions)
+    assert stopped["paper"] < stopped["hard"] / 3
+    assert max(nuisance("paper").chatter_level) * 5 < min(nuisance("hard").chatter_level) * 2
+    with pytest.raises(ValueError, match="unknown nuisance preset 'calm'; choose one of"):
+        nuisance("calm")
