@@ -32,6 +32,9 @@ for scale in ("median", "zscore"):
         base = {"scale": scale, "components_per_cluster": per, "n_init": 3}
         CANDIDATES[f"{scale} x{per} lag"] = {**base, "lag_frames": "auto"}
         CANDIDATES[f"{scale} x{per} lag anchor30"] = {**base, "lag_frames": "auto", "anchor_frames": 30}
+        CANDIDATES[f"{scale} x{per} lag joint"] = {**base, "lag_frames": "auto", "proposal": "audio_visual"}
+        CANDIDATES[f"{scale} x{per} lag joint anchor30"] = {**base, "lag_frames": "auto", "proposal": "audio_visual",
+                                                            "anchor_frames": 30}
 
 
 def main(roots: list[str]) -> None:

@@ -123,3 +123,19 @@ def test_paper_nuisance_is_calmer_than_hard():
     assert max(nuisance("paper").chatter_level) * 5 < min(nuisance("hard").chatter_level) * 2
     with pytest.raises(ValueError, match="unknown nuisance preset 'calm'; choose one of"):
         nuisance("calm")
+
+
+def test_joint_proposal_keeps_a_structureless_audio_from_cutting_the_sequences():
+    """Audio without terrain information proposes arbitrary sequences (low ceiling); proposing from both latents
+    follows vision. The noise is smooth in time, as MFCCs of overlapping 2.8 s windows are (84 frames)."""
+    from scipy.ndimage import uniform_filter1d
+
+    truth, feats = _scene_latents()
+    noise = uniform_filter1d(np.random.default_rng(1).normal(size=feats["audio"].shape), 84, axis=0)
+    feats = {"audio": noise / noise.std(0), "visual": feats["visual"]}
+    audio_only = FeatureSwitchingClustering(3, components_per_cluster=2, random_state=0).fit(feats)
+    joint = FeatureSwitchingClustering(3, components_per_cluster=2, proposal="audio_visual", random_state=0).fit(feats)
+    assert sequence_ceiling_nmi(truth, joint.sequence_ids_) > 90
+    assert sequence_ceiling_nmi(truth, audio_only.sequence_ids_) < sequence_ceiling_nmi(truth, joint.sequence_ids_) - 25
+    with pytest.raises(ValueError, match="proposal must be one of"):
+        FeatureSwitchingClustering(3, proposal="visual_only").fit(feats)

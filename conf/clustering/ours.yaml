@@ -1,12 +1,18 @@
 # The paper's method (eq. 1-3). n_clusters: null = the scene's class count, "auto" = discovered, or an int.
+# The values here are the paper's literal reading; experiment files set the choices the paper leaves open.
 _target_: terrain.clustering.FeatureSwitchingClustering
 n_clusters: null
-n_sequence_components: null  # EM components for sequence detection; null = n_clusters
+n_sequence_components: null  # EM components for sequence detection; null = components_per_cluster x n_clusters
+components_per_cluster: 1
+n_init: 1                # restarts of the sequence EM
 covariance_type: full
+proposal: audio          # latents that propose sequences: audio (the paper) | audio_visual
 linkage: average
 switching: true
-scale: none
-min_sequence_frames: 1  # EM runs shorter than this are merged into a neighbour (1 = off)
-anchor_frames: 0        # sequences shorter than this join the nearest long one after clustering (0 = off)
+scale: none              # none | median | rank | zscore: how the two latents' distances meet in eq. 3
+lag_frames: 0            # audio frame t + lag pairs with camera frame t; "auto" = estimated from the data
+max_lag_frames: 90
+min_sequence_frames: 1   # EM runs shorter than this are merged into a neighbour (1 = off)
+anchor_frames: 0         # sequences shorter than this join the nearest long one after clustering (0 = off)
 max_clusters: 10
 random_state: ${seed}

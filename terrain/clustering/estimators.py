@@ -22,6 +22,7 @@ from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_ids, sequence_means
 
 LATENT_KEYS = ("audio", "visual")
+PROPOSALS = ("audio", "audio_visual")  # latents that propose sequences (eq. 1)
 
 
 def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
@@ -65,6 +66,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         See ``n_sequence_components``.
     n_init : int
         EM restarts of the sequence EM (the best likelihood is kept).
+    proposal : {"audio", "audio_visual"}
+        Which latents the sequence EM runs on: z_audio (the paper), or (not in the paper) both, each standardised
+        (z-scored, divided by sqrt(dimensions)) and concatenated, so that a change either modality sees starts a
+        sequence and a weak audio cue cannot propose the sequences alone.
     covariance_type : str
         Of the sequence EM (scikit-learn's GaussianMixture).
     linkage : {"average", "complete", "single"}
@@ -95,7 +100,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     labels_ : ndarray of shape (n_frames,)
         Pseudo label of every frame, 0..n_clusters_-1.
     audio_labels_ : ndarray of shape (n_frames,)
-        EM component of every frame (before flicker filtering).
+        Sequence-EM component of every frame (before flicker filtering; on the ``proposal`` latents).
     sequence_ids_ : ndarray of shape (n_frames,)
         Sequence index of every frame, 0..n_sequences_-1 in time order.
     sequence_labels_ : ndarray of shape (n_sequences_,)
@@ -117,12 +122,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
                  min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
-                 n_init: int = 1, lag_frames: int | str = 0, max_lag_frames: int = 90, max_clusters: int = 10,
-                 random_state: int = 0):
+                 n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
+                 max_clusters: int = 10, random_state: int = 0):
         self.n_clusters = n_clusters
         self.n_sequence_components = n_sequence_components
         self.components_per_cluster = components_per_cluster
         self.n_init = n_init
+        self.proposal = proposal
         self.lag_frames = lag_frames
         self.max_lag_frames = max_lag_frames
         self.covariance_type = covariance_type
@@ -146,6 +152,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.proposal not in PROPOSALS:
+            raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
 
@@ -167,7 +175,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             lag = estimate_lag(za, zv, min(self.max_lag_frames, len(za) // 2 - 1), k, self.random_state)
             self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
         za = shift_earlier(za, self.lag_frames_)
-        self.audio_labels_ = fit_gmm(za, self._components(), self.covariance_type, self.random_state,
+        proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(zv)])
+        self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                      self.max_clusters, self.n_init)
         smoothed = merge_short_sequences(self.audio_labels_, self.min_sequence_frames)
         self.sequence_ids_ = sequence_ids(smoothed)
