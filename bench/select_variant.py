@@ -24,17 +24,15 @@ from terrain.models import AudioVisualVAE
 # The unstated choices of the paper's method (latent scaling before eq. 3, EM components per terrain type) and
 # the additions of ours_plus (camera-wheel lag, outlier anchoring), scored on development scenes only.
 CANDIDATES = {"paper literal": {}}
-for scale in ("none", "median", "rank", "zscore"):
-    for per in (1, 2, 3, 4):
-        CANDIDATES[f"{scale} x{per}"] = {"scale": scale, "components_per_cluster": per, "n_init": 1 if per == 1 else 3}
+for scale, per in (("none", 3), ("median", 1), ("median", 2), ("median", 3), ("rank", 3), ("zscore", 1), ("zscore", 3)):
+    CANDIDATES[f"{scale} x{per}"] = {"scale": scale, "components_per_cluster": per, "n_init": 1 if per == 1 else 3}
 for scale in ("median", "zscore"):
-    for per in (2, 3):
-        base = {"scale": scale, "components_per_cluster": per, "n_init": 3}
-        CANDIDATES[f"{scale} x{per} lag"] = {**base, "lag_frames": "auto"}
-        CANDIDATES[f"{scale} x{per} lag anchor30"] = {**base, "lag_frames": "auto", "anchor_frames": 30}
-        CANDIDATES[f"{scale} x{per} lag joint"] = {**base, "lag_frames": "auto", "proposal": "audio_visual"}
-        CANDIDATES[f"{scale} x{per} lag joint anchor30"] = {**base, "lag_frames": "auto", "proposal": "audio_visual",
-                                                            "anchor_frames": 30}
+    base = {"scale": scale, "components_per_cluster": 3, "n_init": 3, "lag_frames": "auto"}
+    CANDIDATES[f"{scale} x3 lag"] = base
+    CANDIDATES[f"{scale} x3 lag joint"] = {**base, "proposal": "audio_visual"}
+    CANDIDATES[f"{scale} x3 lag joint anchor30"] = {**base, "proposal": "audio_visual", "anchor_frames": 30}
+CANDIDATES["median x3 lag anchor30"] = {"scale": "median", "components_per_cluster": 3, "n_init": 3,
+                                        "lag_frames": "auto", "anchor_frames": 30}
 
 
 def main(roots: list[str]) -> None:

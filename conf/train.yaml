@@ -37,8 +37,10 @@ baselines:
   audio_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [audio], n_clusters: null, random_state: "${seed}"}
   visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [visual], n_clusters: null, random_state: "${seed}"}
   audio_visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [audio, visual], n_clusters: null, random_state: "${seed}"}
-  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, n_clusters: null, random_state: "${seed}"}
-  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, n_clusters: null, random_state: "${seed}"}
+  # the clustering of experiment=<name> (tests/test_configs.py checks they agree)
+  ours_unscaled: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: none, components_per_cluster: 1, n_init: 1, n_clusters: null, random_state: "${seed}"}
+  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, scale: median, components_per_cluster: 3, n_init: 3, n_clusters: null, random_state: "${seed}"}
+  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, components_per_cluster: 1, n_init: 1, n_clusters: null, random_state: "${seed}"}
 
 save_checkpoints: true
 # torch's intra-op threads per run; null = torch's default (every core). Parallel sweeps on one machine:

@@ -74,3 +74,11 @@ def test_scene_size_reaches_the_synthetic_scene_and_recorded_scenes_have_none():
     assert cfg.data.scene.name == "Parking" and cfg.data.scene.synthetic.size == "paper"
     cfg = hydra_cfg("scene=recorded", "scene.name=my_lab", "debug=fast")
     assert cfg.data.scene.synthetic is None and cfg.data.scene.name == "my_lab"
+
+
+@pytest.mark.parametrize("name", sorted(hydra_cfg().baselines))
+def test_baselines_scored_beside_every_run_are_the_experiments_of_that_name(name):
+    """`cluster/nmi_<name>` on an `ours` run must mean what `experiment=<name>` would cluster with."""
+    own = instantiate(hydra_cfg(f"experiment={name}").clustering, _convert_="all")
+    baseline = instantiate(hydra_cfg("experiment=ours").baselines[name], _convert_="all")
+    assert type(baseline) is type(own) and baseline.get_params() == own.get_params()

@@ -1,8 +1,8 @@
 # @package _global_
-# Our variant: the paper's method with each modality's sequence distances divided by their median before the
-# minimum of eq. 3 (the two VAEs' latent spaces are not on one scale). Chosen on development scenes
-# (scene.synthetic.seed=1) with bench/select_variant.py, among scaling, sequence smoothing, outlier anchoring,
-# more EM components and linkage: the simplest variant within noise of the best; see docs/RESULTS.md.
+# Our variant: median-scaled feature switching with one EM component per terrain type (chosen on development
+# scenes with bench/select_variant.py before the discovery work; see docs/RESULTS.md). Its redefinition with what
+# the paper lacks (camera-wheel lag, sequences proposed by both modalities, outlier anchoring) is pending: on the
+# development scenes none of those additions beat `ours` yet (docs/RESULTS.md, "Choices the paper leaves open").
 defaults:
   - override /model/representation: audio_visual_vae
   - override /clustering: ours
@@ -10,3 +10,5 @@ defaults:
 experiment_name: ours_plus
 clustering:
   scale: median
+  components_per_cluster: 1
+  n_init: 1
