@@ -65,6 +65,10 @@ def load_classifier(ckpt_path: Path, map_location: str = "cpu") -> TerrainClassi
         ckpt = torch.load(ckpt_path, map_location=map_location, weights_only=True)
     except Exception as err:  # a truncated zip, random bytes or a pickle with code all land here
         reason = (str(err).strip().splitlines() or [type(err).__name__])[-1][:200]
+        if "omegaconf" in str(err):
+            raise ValueError(f"{ckpt_path}: refused: written by a terrain.train before 2026-12-13 (OmegaConf objects "
+                             "in its hyper-parameters, which a safe load does not accept); retrain, or load it "
+                             "yourself with weights_only=False only if you trust the file") from err
         raise ValueError(f"{ckpt_path}: refused: not a checkpoint of plain tensors and containers as terrain.train "
                          f"writes them ({reason})") from err
     hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None

@@ -75,8 +75,8 @@ def train(cfg: DictConfig) -> float:
     }
     if result.class_map is not None:
         metrics["cluster_to_class"] = [dm.classes[c] for c in result.cluster_to_class()]
-    if cfg.save_checkpoints:  # weights_only=False: optimizer and loop states too; every file loads with weights_only=True
-        trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt", weights_only=False)
+    if cfg.save_checkpoints:  # optimizer and loop states included; every file loads with torch.load(weights_only=True)
+        trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt")
 
     if cfg.stages.classifier.max_epochs <= 0:  # pseudo labels only (NMI sweeps)
         return finish(cfg, out, metrics, timings, wall)
@@ -91,7 +91,7 @@ def train(cfg: DictConfig) -> float:
     trainer.fit(classifier, datamodule=dm)
     timings["classifier_s"] = time.perf_counter() - t
     if cfg.save_checkpoints:
-        trainer.save_checkpoint(out / "checkpoints" / "classifier.ckpt", weights_only=False)
+        trainer.save_checkpoint(out / "checkpoints" / "classifier.ckpt")
 
     # -- test: camera only, the paper's Table III -----------------------------------------------------------
     if dm.labels("test") is not None and result.class_map is not None:
@@ -104,6 +104,9 @@ def train(cfg: DictConfig) -> float:
             tb.experiment.add_figure("test/confusion", confusion_figure(metrics["test"]["confusion"], dm.classes,
                                                                         f"test split of {dm.scene.name}"))
             tb.experiment.flush()  # logged after the loop: Lightning no longer flushes this writer
+    elif dm.labels("test") is not None:
+        log.warning("no test scores: the train split has no labels.csv, so no map from clusters to class names "
+                    "could be fitted (add train/labels.csv, or use predict's cluster ids)")
     return finish(cfg, out, metrics, timings, wall)
 
 
@@ -117,7 +120,14 @@ def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float
         log.info("NMI %.1f, test %s; wrote %s", metrics["cluster"].get("nmi", float("nan")),
                  {k: round(v, 1) for k, v in metrics.get("test", {}).items() if isinstance(v, float)},
                  out / "metrics.json")
-        return lookup_metric(metrics, cfg.get("optimized_metric"))
+        try:
+            return lookup_metric(metrics, cfg.get("optimized_metric"))
+        except KeyError:
+            if "nmi" in metrics["cluster"]:  # a labelled run without that key: a typo in optimized_metric
+                raise
+            log.warning("optimized_metric %s is not in metrics.json: the train split has no labels, so nothing is "
+                        "scored; returning NaN", cfg.get("optimized_metric"))
+            return float("nan")
     return float("nan")  # other DDP ranks: the sweeper reads rank 0's value
 
 

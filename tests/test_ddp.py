@@ -32,8 +32,10 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path):
     # the test loop ran on both ranks and counted every test frame exactly once (no sampler padding)
     assert sum(c["support"] for c in metrics["test"]["per_class"].values()) == metrics["n_test_frames"] == 151
 
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
     from terrain.callbacks import encode_split
-    from terrain.clustering import FeatureSwitchingClustering
     from terrain.datamodules import TerrainDataModule
     from terrain.models import AudioVisualVAE
 
@@ -41,6 +43,7 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path):
     dm = TerrainDataModule({"name": "GHC", "synthetic": {"size": "tiny", "seed": 0, "frames": {"test": 151}}},
                            data_dir=str(data_dir), cache_dir=str(data_dir / "cache"), progress=False)
     dm.setup()
-    single = FeatureSwitchingClustering(4, random_state=0).fit_predict(encode_split(model, dm, "train"))
+    clusterer = instantiate(OmegaConf.load(run / ".hydra" / "config.yaml").clustering, n_clusters=4)  # the run's own
+    single = clusterer.fit_predict(encode_split(model, dm, "train"))
     ddp = [int(r["pseudo_label"]) for r in csv.DictReader((run / "pseudo_labels.csv").open())]
     np.testing.assert_array_equal(ddp, single)

@@ -191,3 +191,49 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
     cfg = make_cfg(tmp_path, tmp_path / "data", "debug=fast", "scene=recorded", "scene.name=missing_lab")
     with pytest.raises(SceneFormatError, match=r"missing_lab/scene.yaml: missing"):
         train(cfg)
+
+
+def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
+    """The paper's macro F1 averages over every terrain class; torchmetrics' own "macro" would drop a class that
+    is neither in the split nor predicted, and report more."""
+    from sklearn.metrics import f1_score
+
+    from terrain.models import TerrainClassifier
+
+    model = TerrainClassifier(2, backbone="resnet18", class_names=["A", "B", "C"], cluster_to_class=[0, 1])
+    truth = torch.tensor([0, 0, 1, 1, 1, 0])
+    logits = torch.tensor([[2.0, 0], [2, 0], [0, 2], [2, 0], [0, 2], [0, 2]])
+    model.forward = lambda images: logits
+    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    model.on_test_epoch_end()
+    pred = logits.argmax(1).numpy()
+    assert model.test_scores["macro_f1"] == pytest.approx(
+        100 * f1_score(truth.numpy(), pred, labels=[0, 1, 2], average="macro", zero_division=0), abs=1e-4)
+    assert model.test_scores["per_class"]["C"] == {"precision": 0.0, "recall": 0.0, "f1": 0.0, "support": 0}
+
+
+def test_predict_names_an_old_checkpoint_as_old(tmp_path):
+    from omegaconf import OmegaConf
+
+    from terrain.predict import predict
+
+    torch.save({"state_dict": {}, "hyper_parameters": {"cluster_names": OmegaConf.create(["Tile"])}},
+               tmp_path / "old.ckpt")
+    with pytest.raises(ValueError, match=r"old.ckpt: refused: written by a terrain.train before 2026-12-13"):
+        predict(tmp_path / "old.ckpt", tmp_path, tmp_path / "o.csv")
+
+
+@pytest.mark.slow
+def test_unlabelled_train_split_runs_and_says_why_nothing_is_scored(tmp_path, tiny_scene, caplog):
+    import shutil
+
+    data = tmp_path / "data"
+    shutil.copytree(tiny_scene, data / "no_labels")
+    (data / "no_labels" / "train" / "labels.csv").unlink()
+    cfg = make_cfg(tmp_path, data, "debug=fast", "scene=recorded", "scene.name=no_labels", "baselines=null")
+    with caplog.at_level("WARNING"):
+        value = train(cfg)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert np.isnan(value) and "nmi" not in metrics["cluster"] and "test" not in metrics
+    assert "the train split has no labels.csv, so no map from clusters to class names" in caplog.text
+    assert "optimized_metric cluster/nmi is not in metrics.json" in caplog.text

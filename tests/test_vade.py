@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
 import torch
 
-from terrain.clustering import PosteriorArgmax
 from terrain.models import VaDE
 from terrain.models.vade import vade_loss
 

@@ -60,7 +60,7 @@ class PseudoLabels:
     skipped_baselines: list[str] = field(default_factory=list)  # need feature keys the representation lacks
     metrics: dict[str, float] = field(default_factory=dict)
     class_map: HungarianMap | None = None
-    seconds: float = 0.0  # encoding + clustering wall time
+    seconds: float = 0.0  # encoding + clustering wall time (set by the callback)
 
     @property
     def n_clusters(self) -> int:
@@ -79,7 +79,6 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     could reach (``sequence_ceiling_nmi``), the applied camera-wheel lag, and for synthetic scenes the cap of a
     lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
     """
-    start = time.perf_counter()
     model = for_scene(clusterer, n_classes).fit(features)
     baseline_labels, skipped = {}, []
     for name, baseline in baselines.items():
@@ -109,7 +108,6 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
         result.class_map = HungarianMap().fit(truth, result.labels, n_classes)
         metrics["mapped_accuracy"] = 100.0 * float((result.class_map.transform(result.labels) == truth).mean())
     result.metrics = metrics
-    result.seconds = time.perf_counter() - start  # clustering only; the callback adds the encoding
     return result
 
 
@@ -155,7 +153,7 @@ class PseudoLabelCallback(L.Callback):
             ceiling = (dm.scene.lag_ceiling_nmi or {}).get("train")
             result = cluster(encode_split(pl_module, dm, "train"), self.clusterer, self.baselines if final else {},
                              dm.labels("train"), dm.num_classes, ceiling)
-            result.seconds = time.perf_counter() - start  # encoding included
+            result.seconds = time.perf_counter() - start
         result = trainer.strategy.broadcast(result, src=0)
         if trainer.logger is not None:
             trainer.logger.log_metrics({f"cluster/{k}": v for k, v in result.metrics.items()},

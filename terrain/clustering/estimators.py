@@ -151,7 +151,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         for name in ("components_per_cluster", "n_init", "max_lag_frames"):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
-                raise ValueError(f"{name} must be a positive int, got {value!r}")
+                raise ValueError(f"{name} must be a{' non-negative' if name == 'max_lag_frames' else ' positive'} "
+                                 f"int, got {value!r}")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):

@@ -268,6 +268,10 @@ class TerrainDataModule(L.LightningDataModule):
         sampler = UnpaddedDistributedSampler(dataset, world, self.trainer.global_rank, shuffle=False)
         return self._loader(dataset, False, self.eval_batch_size, sampler)
 
+    def predict_dataloader(self) -> DataLoader:
+        """The test split (``trainer.predict(model, datamodule=dm)``); terrain.predict reads videos itself."""
+        return self.frames_dataloader("test")
+
     def frames_batch(self, split: str, indices) -> dict[str, torch.Tensor]:
         """A batch of the given frames of a split (for figures: e.g. frames spread over the whole split)."""
         dataset = self._dataset(split, np.asarray(indices, dtype=np.int64))

@@ -56,7 +56,6 @@ class TerrainClassifier(L.LightningModule):
             n = len(class_names)
             self.test_metrics = MetricCollection({
                 "accuracy": MulticlassAccuracy(n, average="micro"),
-                "macro_f1": MulticlassF1Score(n, average="macro"),
                 "precision": MulticlassPrecision(n, average=None),
                 "recall": MulticlassRecall(n, average=None),
                 "f1": MulticlassF1Score(n, average=None),
@@ -112,7 +111,9 @@ class TerrainClassifier(L.LightningModule):
         confusion = m["confusion"].long()
         self.test_scores = {
             "accuracy": 100.0 * float(m["accuracy"]),
-            "macro_f1": 100.0 * float(m["macro_f1"]),
+            # mean over every class, 0 where a class is neither present nor predicted (torchmetrics' "macro" would
+            # leave such a class out and report a higher score)
+            "macro_f1": 100.0 * float(m["f1"].mean()),
             "nmi": 100.0 * float(self.test_nmi.compute()),
             "per_class": {name: {"precision": 100.0 * float(m["precision"][i]), "recall": 100.0 * float(m["recall"][i]),
                                  "f1": 100.0 * float(m["f1"][i]), "support": int(confusion[i].sum())}
