@@ -193,6 +193,7 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
         train(cfg)
 
 
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")  # the epoch-end hook runs without a Trainer here
 def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
     """The paper's macro F1 averages over every terrain class; torchmetrics' own "macro" would drop a class that
     is neither in the split nor predicted, and report more."""
