@@ -68,7 +68,7 @@ def load_classifier(ckpt_path: Path, map_location: str = "cpu") -> TerrainClassi
         if "omegaconf" in str(err):
             raise ValueError(f"{ckpt_path}: refused: written by a terrain.train before 2026-12-13 (OmegaConf objects "
                              "in its hyper-parameters, which a safe load does not accept); retrain, or load it "
-                             "yourself with weights_only=False only if you trust the file") from err
+                             "yourself with an unsafe torch.load only if you trust the file") from err
         raise ValueError(f"{ckpt_path}: refused: not a checkpoint of plain tensors and containers as terrain.train "
                          f"writes them ({reason})") from err
     hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
