@@ -28,8 +28,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached, extract_split,
-                                          read_cached, read_split)
+from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached,
+                                          load_split_features, read_cached)
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info
 from terrain.log import RankedLogger
@@ -160,8 +160,7 @@ class TerrainDataModule(L.LightningDataModule):
             if split in self._entries:
                 self.splits[split] = read_cached(self.scene, split, self._entries[split])
             else:  # no cache directory: extracted in memory
-                self.splits[split] = read_split(self.scene, split,
-                                                *extract_split(self.scene, split, self.feature_cfg, self.progress))
+                self.splits[split] = load_split_features(self.scene, split, self.feature_cfg, None, self.progress)
         train = self.splits["train"]
         self.mfcc_mean = train.mfcc.mean(axis=0)
         self.mfcc_std = train.mfcc.std(axis=0) + 1e-6

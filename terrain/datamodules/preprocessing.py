@@ -9,6 +9,7 @@ exactly as training did.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Sequence
 
@@ -45,11 +46,15 @@ class ImagePreprocessing:
     def crop(self, frame: np.ndarray, source: Path | None = None) -> np.ndarray:
         return crop_resize(frame, self.crop_size, self.image_size, source)
 
+    @cached_property
+    def _mean_std(self) -> tuple[torch.Tensor, torch.Tensor]:  # built once, not per frame
+        return (torch.as_tensor(self.image_mean, dtype=torch.float32).view(3, 1, 1),
+                torch.as_tensor(self.image_std, dtype=torch.float32).view(3, 1, 1))
+
     def normalise(self, crops: np.ndarray) -> torch.Tensor:
         """uint8 crops (..., S, S, 3) -> standardised float32 tensor (..., 3, S, S)."""
         x = torch.from_numpy(np.array(crops, dtype=np.uint8, copy=True)).movedim(-1, -3).float().div_(255.0)
-        mean = torch.as_tensor(self.image_mean, dtype=torch.float32).view(3, 1, 1)
-        std = torch.as_tensor(self.image_std, dtype=torch.float32).view(3, 1, 1)
+        mean, std = self._mean_std
         return (x - mean) / std
 
     def to_dict(self) -> dict:
