@@ -42,7 +42,11 @@ baselines:
   ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, scale: median, components_per_cluster: 3, n_init: 3, n_clusters: null, random_state: "${seed}"}
   ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, components_per_cluster: 1, n_init: 1, n_clusters: null, random_state: "${seed}"}
 
+# After every epoch (checkpoints/<stage>.ckpt, with the random generators' states): what `resume` continues from.
 save_checkpoints: true
+# resume=<run dir>: continue a killed run in its own directory, from its last finished stage and the last epoch of
+# the running one (the run's overrides are read from <run dir>/.hydra/overrides.yaml; docs/RELIABILITY.md).
+resume: null
 # torch's intra-op threads per run; null = torch's default (every core). Parallel sweeps on one machine:
 # hydra/launcher=local threads=1 (n_jobs x threads <= cores).
 threads: null

@@ -13,15 +13,18 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+import cv2
 import hydra
 import lightning as L
 import numpy as np
 import torch
 from omegaconf import DictConfig
 from torch.utils.data import DataLoader, IterableDataset
+from tqdm.auto import tqdm
 
 from terrain.datamodules.preprocessing import ImagePreprocessing
-from terrain.datamodules.scene import IMAGE_SUFFIXES, SceneFormatError, iter_frames, read_scene_info, video_source
+from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, frame_files, iter_frames,
+                                       read_scene_info, video_source)
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
 from terrain.models import TerrainClassifier
@@ -30,25 +33,55 @@ log = RankedLogger(__name__)
 
 
 def frame_source(path: Path) -> tuple[Path, float | None]:
-    """A video file, a frames/ folder, or a split directory of a scene (its scene.yaml gives the fps)."""
+    """A video file, a frames folder, or a split directory of a scene (its scene.yaml gives the fps).
+
+    A directory holding a video (or a frames/ folder) is a split directory, whatever images lie beside it.
+    """
     if not path.exists():
         raise SceneFormatError(f"{path}: input missing (a video file, a frames/ folder or a scene split directory)")
     if path.is_file():
         return path, None
+    if any((path / name).exists() for name in VIDEO_NAMES + ("frames",)):
+        fps = read_scene_info(path.parent).fps if (path.parent / "scene.yaml").is_file() else None
+        source = video_source(path)
+        stray = [p.name for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
+        if stray:
+            log.warning("%s: ignoring %d image(s) beside %s (%s)", path, len(stray), source.name,
+                        ", ".join(stray[:3]))
+        return source, fps
     if any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
         return path, None
-    fps = read_scene_info(path.parent).fps if (path.parent / "scene.yaml").is_file() else None
-    return video_source(path), fps
+    return video_source(path), None  # raises: names what is missing
+
+
+def count_frames(source: Path) -> int | None:
+    """Frames to expect (exact for a folder; the container's estimate for a video): for the progress bar only."""
+    if source.is_dir():
+        return len(frame_files(source))
+    cap = cv2.VideoCapture(str(source))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    return n if n > 0 else None
 
 
 class CameraFrames(IterableDataset):
-    """Frames of a video or frames folder, decoded lazily and prepared as in training: {"image", "index"}."""
+    """Frames of a video or frames folder, decoded lazily and prepared as in training: {"image", "index"}.
 
-    def __init__(self, source: Path, fps: float | None, preprocessing: ImagePreprocessing):
-        self.source, self.fps, self.preprocessing = source, fps, preprocessing
+    Warns once when the frames differ in size from the training frames; shows a progress bar with an ETA.
+    """
+
+    def __init__(self, source: Path, fps: float | None, preprocessing: ImagePreprocessing, progress: bool = True):
+        self.source, self.fps, self.preprocessing, self.progress = source, fps, preprocessing, progress
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
-        for i, frame in enumerate(iter_frames(self.source, self.fps)):
+        frames = iter_frames(self.source, self.fps)
+        bar = tqdm(frames, total=count_frames(self.source) if self.progress else None, desc=f"predict {self.source.name}",
+                   unit="fr", disable=not self.progress)
+        for i, frame in enumerate(bar):
+            if i == 0 and (warning := self.preprocessing.field_of_view_warning(frame, self.source)):
+                log.warning(warning)
             yield {"image": self.preprocessing.normalise(self.preprocessing.crop(frame, self.source)),
                    "index": torch.tensor(i, dtype=torch.long)}
 
@@ -88,10 +121,12 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
     model = load_classifier(ckpt_path)
     prep = ImagePreprocessing.from_dict(model.hparams.preprocessing)
     source, fps = frame_source(Path(input_path))
+    # the frames' own bar (CameraFrames) has a total and an ETA; Lightning's would not, for a stream
     trainer = L.Trainer(accelerator=accelerator, devices=1, logger=False, enable_checkpointing=False,
-                        enable_model_summary=False, enable_progress_bar=progress)
+                        enable_model_summary=False, enable_progress_bar=False)
+    log.info("labelling %s with %s", source, ckpt_path)
     start = time.perf_counter()
-    batches = trainer.predict(model, DataLoader(CameraFrames(source, fps, prep), batch_size=batch_size))
+    batches = trainer.predict(model, DataLoader(CameraFrames(source, fps, prep, progress), batch_size=batch_size))
     seconds = time.perf_counter() - start
     probs = torch.cat([b["probs"] for b in batches]).float().numpy()
     names = model.cluster_names
@@ -109,7 +144,11 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="predict")
 def main(cfg: DictConfig) -> None:
-    torch.set_num_threads(cfg.get("threads") or torch.get_num_threads())
+    threads = cfg.get("threads")
+    if threads is not None:
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise ValueError(f"threads must be a whole number >= 1 or null, got {threads!r}")
+        torch.set_num_threads(threads)
     summary = predict(cfg.ckpt_path, cfg.input, cfg.output, cfg.batch_size, cfg.accelerator)
     print(f"{summary['frames']} frames, {summary['frames_per_s']:.1f} frames/s -> {summary['output']}")
 

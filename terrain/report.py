@@ -10,7 +10,8 @@ Tables (Markdown on stdout and in ``<out>/report.md``, CSV beside it), mean ± s
   (Table III), where runs have them.
 * ``nmi.png``: a bar chart of the total NMI per method; ``runs.csv``: one row per run (NMI, baselines, test scores).
 
-Runs that started but wrote no metrics.json (a ``.hydra`` folder without it) are listed as failed, not dropped.
+Runs that started but did not finish (run.json not ``done``: failed, killed or still running) are listed as not
+finished, not dropped.
 Several directories (sweeps run apart, e.g. the ``ours`` runs and the VaDE runs) make one report; a run of the same
 experiment, scene and seed found twice is an error, since it would count twice in the mean.
 """
@@ -22,10 +23,12 @@ import csv
 import io
 import json
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
 
 from terrain.io import atomic_path, atomic_write_text
+from terrain.runs import RUN_FILE, read_run
 
 SCENE_ORDER = ["SH", "NSH", "WH", "GHC", "Garden", "Playground", "Parking"]
 # The paper's totals (Kurobe et al.), NMI x 100: Table II (feature x clustering ablation) for every row, and
@@ -39,17 +42,26 @@ CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 
 
 def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
-    """(run directory, metrics) of every finished run below ``root``, and the runs without metrics.json."""
-    runs, failed = [], []
-    for hydra_dir in sorted(root.rglob(".hydra")):
-        run = hydra_dir.parent
+    """(run directory, metrics) of every finished run below ``root``, and the runs that did not finish.
+
+    Finished means run.json says ``done``: a metrics.json beside a failed or still running record was left by an
+    earlier attempt in a reused directory and is not this run's result. Runs of a terrain before run.json existed
+    (metrics.json, no run.json; those versions wrote metrics.json only on success) count, with a warning.
+    """
+    runs, failed, legacy = [], [], []
+    dirs = [h.parent for h in sorted(root.rglob(".hydra"))] or ([root] if (root / "metrics.json").is_file() else [])
+    for run in dirs:
+        record = read_run(run)
         path = run / "metrics.json"
-        if path.is_file():
+        if path.is_file() and (record is None and not (run / RUN_FILE).exists()):
+            legacy.append(run)
+        if path.is_file() and (run in legacy or record.get("status") == "done"):
             runs.append((run, json.loads(path.read_text())))
         else:
             failed.append(run)
-    if not runs and (root / "metrics.json").is_file():
-        runs.append((root, json.loads((root / "metrics.json").read_text())))
+    if legacy:
+        print(f"warning: {len(legacy)} run(s) below {root} have no {RUN_FILE} (written before it existed); "
+              "counted on their metrics.json", file=sys.stderr)
     return runs, failed
 
 
@@ -149,7 +161,8 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
         lines += _markdown(t3)
         tables["test"] = t3
     if failed:
-        lines += ["", "## Failed runs (no metrics.json)", ""] + [f"- `{p}`" for p in failed]
+        lines += ["", "## Runs that did not finish (run.json not done)", ""] + [
+            f"- `{p}`: {(read_run(p) or {}).get('status', 'no run.json')}" for p in failed]
     return "\n".join(lines) + "\n", tables
 
 
@@ -206,7 +219,7 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"{root}: not a directory")
         found, dead = collect(root)
         if not found:
-            raise SystemExit(f"{root}: no metrics.json found" + (f" ({len(dead)} failed runs)" if dead else ""))
+            raise SystemExit(f"{root}: no metrics.json found" + (f" ({len(dead)} runs that did not finish)" if dead else ""))
         runs += found
         failed += dead
     check_unique(runs)

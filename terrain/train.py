@@ -18,29 +18,100 @@ from typing import Any
 import hydra
 import lightning as L
 import torch
+import yaml
 from hydra.utils import instantiate
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
 from terrain.callbacks import PseudoLabelCallback, PseudoLabels
+from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
 from terrain.io import atomic_write_json
 from terrain.log import RankedLogger
+from terrain.runs import RUN_FILE, config_differences, read_run, write_run
 
 log = RankedLogger(__name__)
 
 
 def make_trainer(cfg: DictConfig, stage: str, callbacks: list[L.Callback]) -> L.Trainer:
     loggers = [instantiate(c, version=stage) for c in (cfg.get("logger") or {}).values()]
+    if cfg.save_checkpoints:  # every epoch: what a resumed run continues from; the last one is the stage's result
+        callbacks = [*callbacks, EpochCheckpoint(Path(cfg.paths.output_dir) / "checkpoints" / f"{stage}.ckpt")]
     return instantiate(cfg.trainer, max_epochs=cfg.stages[stage].max_epochs, callbacks=callbacks,
                        logger=loggers or False, default_root_dir=cfg.paths.output_dir,
-                       enable_checkpointing=False)  # checkpoints are saved explicitly at the end of each stage
+                       enable_checkpointing=False)  # Lightning's own ModelCheckpoint: EpochCheckpoint does it
+
+
+def check_config(cfg: DictConfig) -> None:
+    """The keys whose wrong values would otherwise fail deep inside a library (or mean something nobody asked)."""
+    def whole(key: str, minimum: int, none_ok: bool = False) -> None:
+        value = OmegaConf.select(cfg, key)
+        if none_ok and value is None:
+            return
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{key} must be a whole number >= {minimum}{' or null' if none_ok else ''}, "
+                             f"got {value!r}")
+
+    whole("seed", 0)
+    whole("threads", 1, none_ok=True)
+    whole("stages.representation.max_epochs", 1)  # the pseudo labels come from the trained representation
+    whole("stages.classifier.max_epochs", 0)  # 0: pseudo labels only
+
+
+def start_run(cfg: DictConfig, out: Path) -> dict:
+    """The run record to continue: a fresh one, or (``resume``) the interrupted run's, if its config matches."""
+    config, written = (OmegaConf.to_container(cfg, resolve=resolve) for resolve in (True, False))
+    for c in (config, written):
+        c.pop("resume", None)
+    if not cfg.get("resume"):
+        if (out / "metrics.json").exists():  # an earlier attempt in a reused directory
+            (out / "metrics.json").unlink()
+        return {"status": "running", "stages": {}, "config": config, "config_as_written": written}
+    record = read_run(out)
+    if record is None:
+        raise ValueError(f"resume={cfg.resume}: {out / RUN_FILE} missing or unreadable; only runs started by this "
+                         "version of terrain.train can be resumed")
+    if record.get("status") == "done":
+        raise ValueError(f"resume={cfg.resume}: that run finished already (its metrics.json is final)")
+    # as written first: "seed: 0 -> 3", not every key that interpolates the seed
+    changed = (config_differences(record.get("config_as_written"), written)
+               or config_differences(record.get("config"), config))
+    if changed:
+        raise ValueError(f"resume={cfg.resume}: the configuration differs from the run's own ({'; '.join(changed[:8])}"
+                         f"{'; ...' if len(changed) > 8 else ''}); resume with the run's overrides "
+                         f"({out / '.hydra' / 'overrides.yaml'}) and from the directory it was started in")
+    log.info("resuming %s: finished stages %s", out, sorted(record.get("stages", {})) or "none")
+    return {**record, "status": "running", "error": None}
 
 
 def train(cfg: DictConfig) -> float:
     """Run all stages; returns ``cfg.optimized_metric`` from metrics.json (for sweepers)."""
+    check_config(cfg)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
+    record = start_run(cfg, out)
+    if rank_zero_only.rank == 0:
+        write_run(out, record)
+    try:
+        return run_stages(cfg, out, record)
+    except BaseException as err:
+        if rank_zero_only.rank == 0:
+            write_run(out, {**record, "status": "failed", "error": f"{type(err).__name__}: {err}"[:2000]})
+        raise
+
+
+def fit_stage(cfg: DictConfig, stage: str, module: L.LightningModule, dm, callbacks: list[L.Callback]) -> L.Trainer:
+    """``Trainer.fit`` for one stage, continued from its epoch checkpoint when resuming."""
+    trainer = make_trainer(cfg, stage, callbacks)
+    ckpt = Path(cfg.paths.output_dir) / "checkpoints" / f"{stage}.ckpt"
+    resume_from = str(ckpt) if cfg.get("resume") and ckpt.is_file() else None
+    if resume_from:
+        log.info("%s: continuing from %s", stage, ckpt)
+    trainer.fit(module, datamodule=dm, ckpt_path=resume_from)
+    return trainer
+
+
+def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
     L.seed_everything(cfg.seed, workers=True)
     log.info("experiment %s, scene %s, seed %d: pid %d, %d torch threads -> %s", cfg.experiment_name,
              cfg.data.scene.name, cfg.seed, os.getpid(), torch.get_num_threads(), out)
@@ -54,32 +125,42 @@ def train(cfg: DictConfig) -> float:
     timings["features_s"] = time.perf_counter() - t
 
     # -- stage 1: representation -> pseudo labels ----------------------------------------------------------
-    t = time.perf_counter()
-    callbacks = {name: instantiate(c, _convert_="all") for name, c in cfg.callbacks.items()}
-    pseudo_cb = callbacks["pseudo_labels"]
-    if not isinstance(pseudo_cb, PseudoLabelCallback):
-        raise TypeError(f"callbacks.pseudo_labels must be a PseudoLabelCallback, got {type(pseudo_cb).__name__}")
-    rep_cfg = cfg.model.representation
-    # a representation that clusters by itself (VaDE) has a mixture size; null = the scene's class count
-    sized = {"n_clusters": dm.num_classes} if "n_clusters" in rep_cfg and rep_cfg.n_clusters is None else {}
-    representation = instantiate(rep_cfg, _convert_="all", **sized)
-    trainer = make_trainer(cfg, "representation", list(callbacks.values()))
-    trainer.fit(representation, datamodule=dm)
-    result: PseudoLabels = pseudo_cb.result
-    timings["representation_s"] = time.perf_counter() - t - result.seconds
-    timings["clustering_s"] = result.seconds
+    labels_file = out / "checkpoints" / "pseudo_labels.npz"
+    if "representation" in record["stages"]:
+        result = PseudoLabels.load(labels_file)
+        timings.update(record["stages"]["representation"])
+        log.info("representation: finished before; pseudo labels from %s", labels_file)
+    else:
+        t = time.perf_counter()
+        callbacks = {name: instantiate(c, _convert_="all") for name, c in cfg.callbacks.items()}
+        pseudo_cb = callbacks["pseudo_labels"]
+        if not isinstance(pseudo_cb, PseudoLabelCallback):
+            raise TypeError(f"callbacks.pseudo_labels must be a PseudoLabelCallback, got {type(pseudo_cb).__name__}")
+        rep_cfg = cfg.model.representation
+        # a representation that clusters by itself (VaDE) has a mixture size; null = the scene's class count
+        sized = {"n_clusters": dm.num_classes} if "n_clusters" in rep_cfg and rep_cfg.n_clusters is None else {}
+        representation = instantiate(rep_cfg, _convert_="all", **sized)
+        trainer = fit_stage(cfg, "representation", representation, dm, list(callbacks.values()))
+        if pseudo_cb.result is None:  # resumed after its last epoch: fit had nothing left to train
+            pseudo_cb.on_train_end(trainer, representation)
+        result: PseudoLabels = pseudo_cb.result
+        timings["representation_s"] = time.perf_counter() - t - result.seconds
+        timings["clustering_s"] = result.seconds
+        if rank_zero_only.rank == 0:
+            result.save(labels_file)
+            record["stages"]["representation"] = {k: timings[k] for k in ("representation_s", "clustering_s")}
+            write_run(out, record)
     metrics: dict[str, Any] = {
         "experiment": cfg.experiment_name, "scene": dm.scene.name, "seed": int(cfg.seed),
         "classes": list(dm.classes), "n_train_frames": dm.n_frames("train"), "n_test_frames": dm.n_frames("test"),
         "cluster": dict(result.metrics), "skipped_baselines": list(result.skipped_baselines),
+        "resumed": bool(cfg.get("resume")),
     }
     if result.class_map is not None:
         metrics["cluster_to_class"] = [dm.classes[c] for c in result.cluster_to_class()]
-    if cfg.save_checkpoints:  # optimizer and loop states included; every file loads with torch.load(weights_only=True)
-        trainer.save_checkpoint(out / "checkpoints" / "representation.ckpt")
 
     if cfg.stages.classifier.max_epochs <= 0:  # pseudo labels only (NMI sweeps)
-        return finish(cfg, out, metrics, timings, wall)
+        return finish(cfg, out, metrics, timings, wall, record)
 
     # -- stage 2: camera-only classifier on pseudo labels --------------------------------------------------
     t = time.perf_counter()
@@ -87,11 +168,8 @@ def train(cfg: DictConfig) -> float:
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
                              class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
                              preprocessing=dm.preprocessing.to_dict())
-    trainer = make_trainer(cfg, "classifier", [])
-    trainer.fit(classifier, datamodule=dm)
+    trainer = fit_stage(cfg, "classifier", classifier, dm, [])
     timings["classifier_s"] = time.perf_counter() - t
-    if cfg.save_checkpoints:
-        trainer.save_checkpoint(out / "checkpoints" / "classifier.ckpt")
 
     # -- test: camera only, the paper's Table III -----------------------------------------------------------
     if dm.labels("test") is not None and result.class_map is not None:
@@ -107,16 +185,17 @@ def train(cfg: DictConfig) -> float:
     elif dm.labels("test") is not None:
         log.warning("no test scores: the train split has no labels.csv, so no map from clusters to class names "
                     "could be fitted (add train/labels.csv, or use predict's cluster ids)")
-    return finish(cfg, out, metrics, timings, wall)
+    return finish(cfg, out, metrics, timings, wall, record)
 
 
-def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float) -> float:
-    """Write metrics.json (rank 0) and return the metric a sweeper optimises."""
+def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float, record: dict) -> float:
+    """Write metrics.json and mark the run done (rank 0); return the metric a sweeper optimises."""
     timings["total_s"] = time.perf_counter() - wall
     metrics["timings"] = timings
     if rank_zero_only.rank == 0:
         metrics["config"] = OmegaConf.to_container(cfg, resolve=True)
         atomic_write_json(out / "metrics.json", metrics)
+        write_run(out, {**record, "status": "done"})
         log.info("NMI %.1f, test %s; wrote %s", metrics["cluster"].get("nmi", float("nan")),
                  {k: round(v, 1) for k, v in metrics.get("test", {}).items() if isinstance(v, float)},
                  out / "metrics.json")
@@ -150,14 +229,41 @@ CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="train")
 def main(cfg: DictConfig) -> float:
     torch.set_float32_matmul_precision("high")
+    check_config(cfg)
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     return train(cfg)
 
 
+def with_run_overrides(argv: list[str]) -> list[str]:
+    """``resume=<run dir>`` alone means the run's own overrides: those in ``<run dir>/.hydra/overrides.yaml`` that
+    the command line does not give are put before it (a changed value is then refused by :func:`start_run`)."""
+    resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
+    if not resume or resume[-1] in ("", "null"):
+        return argv
+    stored = Path(resume[-1]) / ".hydra" / "overrides.yaml"
+    if not stored.is_file():
+        raise SystemExit(f"resume={resume[-1]}: {stored} missing; give the directory of a terrain.train run")
+    try:
+        overrides = yaml.safe_load(stored.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise SystemExit(f"{stored}: unreadable ({err})") from None
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        raise SystemExit(f"{stored}: expected a list of overrides")
+
+    def key(override: str) -> str:
+        return override.split("=", 1)[0].lstrip("+~")
+
+    given = {key(a) for a in argv if "=" in a}
+    return [o for o in overrides if key(o) not in given] + argv
+
+
 if __name__ == "__main__":
     # Run the importable terrain.train.main, not this __main__ copy: process launchers (joblib, submitit) then
     # pickle the task by reference, not by value with every global it touches (some torch objects do not pickle).
+    import sys
+
     from terrain.train import main as task
 
+    sys.argv = sys.argv[:1] + with_run_overrides(sys.argv[1:])
     task()

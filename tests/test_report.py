@@ -41,7 +41,7 @@ def test_report_tables(tmp_path, capsys):
     assert "| method | GHC | mean |" in text and "| ours | 75.0 ± 7.1 | 75.0 |" in text  # test accuracy
     assert "| ours | 65.0 ± 7.1 | 65.0 |" in text  # macro F1
     assert (root / "test_accuracy.csv").read_text().splitlines()[1] == "ours,75.0 ± 7.1,75.0"
-    assert "## Failed runs (no metrics.json)" in text and str(root / "3") in text
+    assert "## Runs that did not finish (run.json not done)" in text and str(root / "3") in text
     assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total,paper total"
     rows = (root / "runs.csv").read_text().splitlines()
     assert rows[0] == "experiment,scene,seed,nmi,n_sequences,nmi_audio_em,test_accuracy,test_macro_f1,run"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,6 +70,34 @@ class PseudoLabels:
     def cluster_to_class(self) -> list[int] | None:
         return None if self.class_map is None else [int(c) for c in self.class_map.mapping_]
 
+    def save(self, path: str | Path) -> None:
+        """What later stages need (labels, sequences, map, metrics), as plain arrays: a resumed run reads it back
+        with ``allow_pickle=False``. The features and baseline labels stay out (metrics.json has their scores)."""
+        empty = np.zeros(0, dtype=np.int64)
+        meta = {"metrics": self.metrics, "skipped_baselines": self.skipped_baselines, "seconds": self.seconds}
+        with atomic_path(path) as tmp:
+            with tmp.open("wb") as f:
+                np.savez(f, labels=self.labels,
+                         audio_labels=empty if self.audio_labels is None else self.audio_labels,
+                         sequence_ids=empty if self.sequence_ids is None else self.sequence_ids,
+                         class_map=empty if self.class_map is None else self.class_map.mapping_,
+                         meta=np.array(json.dumps(meta)))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PseudoLabels":
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays["meta"]))
+        class_map = None
+        if len(arrays["class_map"]):
+            class_map = HungarianMap()
+            class_map.mapping_ = arrays["class_map"].astype(np.int64)
+        return cls(labels=arrays["labels"].astype(np.int64),
+                   audio_labels=arrays["audio_labels"] if len(arrays["audio_labels"]) else None,
+                   sequence_ids=arrays["sequence_ids"] if len(arrays["sequence_ids"]) else None, features={},
+                   skipped_baselines=list(meta["skipped_baselines"]), metrics=dict(meta["metrics"]),
+                   class_map=class_map, seconds=float(meta["seconds"]))
+
 
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
             n_classes: int, lag_ceiling_nmi: float | None = None) -> PseudoLabels:
@@ -79,11 +108,19 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     could reach (``sequence_ceiling_nmi``), the applied camera-wheel lag, and for synthetic scenes the cap of a
     lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
     """
+    n_frames = len(next(iter(features.values())))
+    log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
+             type(clusterer).__name__)
+    start = time.perf_counter()
     model = for_scene(clusterer, n_classes).fit(features)
+    log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
+             f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
     baseline_labels, skipped = {}, []
     for name, baseline in baselines.items():
         if set(baseline.feature_keys) <= set(features):
+            start = time.perf_counter()
             baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(features), dtype=np.int64)
+            log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
         else:
             skipped.append(name)
     result = PseudoLabels(labels=np.asarray(model.labels_, dtype=np.int64),

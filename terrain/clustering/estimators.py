@@ -8,6 +8,8 @@ in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a rep
 
 from __future__ import annotations
 
+import warnings
+
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -31,6 +33,11 @@ def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
                          "the scene's class count before fitting)")
     if n_clusters != "auto" and not (isinstance(n_clusters, (int, np.integer)) and n_clusters >= 1):
         raise ValueError(f"{name} must be a positive int or 'auto', got {n_clusters!r}")
+
+
+def _check_enough_frames(n_clusters, n_frames: int) -> None:
+    if n_clusters != "auto" and n_clusters > n_frames:
+        raise ValueError(f"n_clusters={n_clusters} exceeds the {n_frames} frames to cluster")
 
 
 def _features(X: Mapping[str, np.ndarray], keys: Sequence[str]) -> list[np.ndarray]:
@@ -168,6 +175,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FeatureSwitchingClustering":
         self._validate()
         za, zv = _features(X, self.feature_keys)
+        _check_enough_frames(self.n_clusters, len(za))
         if self.scale == "zscore":
             za, zv = standardise(za), standardise(zv)
         self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
@@ -192,6 +200,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         anchors = counts >= self.anchor_frames
         if anchors.sum() < 2:  # too few long sequences: every sequence is an anchor
             anchors[:] = True
+        if self.n_clusters != "auto" and anchors.sum() < self.n_clusters:
+            warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
+                          f"pseudo labels have {int(anchors.sum())} clusters (the audio EM found too few sequences; "
+                          "raise components_per_cluster)", UserWarning, stacklevel=2)
         labels = np.empty(len(counts), dtype=np.int64)
         labels[anchors] = agglomerate(D[np.ix_(anchors, anchors)], self.n_clusters, self.linkage, counts[anchors],
                                       self.max_clusters)
@@ -246,6 +258,7 @@ class FrameClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"feature_keys must be a non-empty subset of {LATENT_KEYS}, got {list(self.feature_keys)}")
         _check_n_clusters(self.n_clusters)
         Z = np.hstack(_features(X, self.feature_keys))
+        _check_enough_frames(self.n_clusters, len(Z))
         if self.method == "em":
             labels = fit_gmm(Z, self.n_clusters, self.covariance_type, self.random_state, self.max_clusters)
         else:

@@ -144,8 +144,9 @@ class TerrainDataModule(L.LightningDataModule):
         entries = {}
         if self.cache_dir is not None:
             for split in ("train", "test"):
-                entries[split] = cache_entry(self.scene, split, self.feature_cfg, self.cache_dir)
-                ensure_cached(self.scene, split, self.feature_cfg, entries[split], self.progress)
+                entry = cache_entry(self.scene, split, self.feature_cfg, self.cache_dir)
+                if ensure_cached(self.scene, split, self.feature_cfg, entry, self.progress):
+                    entries[split] = entry  # else (read-only cache) setup extracts it in memory
         self._entries = entries
 
     def prepare_data(self) -> None:
@@ -166,7 +167,8 @@ class TerrainDataModule(L.LightningDataModule):
         self.mfcc_std = train.mfcc.std(axis=0) + 1e-6
         mean, std = _channel_stats(train.images)
         self.preprocessing = ImagePreprocessing(self.feature_cfg.crop_size, self.feature_cfg.image_size,
-                                                tuple(float(v) for v in mean), tuple(float(v) for v in std))
+                                                tuple(float(v) for v in mean), tuple(float(v) for v in std),
+                                                train.frame_size)
         self._mfcc_norm = {s: ((f.mfcc - self.mfcc_mean) / self.mfcc_std).astype(np.float32)
                            for s, f in self.splits.items()}
         n = train.n_frames

@@ -23,6 +23,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import re
+import shutil
+import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Iterable
@@ -38,12 +42,13 @@ from terrain.datamodules.scene import (
     SceneInfo,
     audio_path,
     check_audio_covers_video,
+    frame_files,
     iter_frames,
     read_audio,
     read_labels,
     video_source,
 )
-from terrain.io import atomic_directory
+from terrain.io import atomic_directory, remove_stale_temporaries
 from terrain.log import RankedLogger
 
 log = RankedLogger(__name__)
@@ -66,6 +71,62 @@ class FeatureConfig:
     crop_size: int | None = 128  # centre square in source pixels; None: the largest centred square
     audio_tolerance_s: float = 0.1  # how much shorter than the video the audio may be
     chunk_frames: int = 64  # MFCC frames per FFT batch (memory: chunk * n_fft * 4 bytes)
+
+    def __post_init__(self) -> None:
+        def positive_int(name, value, none_ok=False):
+            if none_ok and value is None:
+                return
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"data.features.{name} must be a whole number >= 1{' or null' if none_ok else ''}, "
+                                 f"got {value!r}")
+
+        for name in ("n_mfcc", "n_mels", "n_fft", "image_size", "chunk_frames"):
+            positive_int(name, getattr(self, name))
+        positive_int("sample_rate", self.sample_rate, none_ok=True)
+        positive_int("crop_size", self.crop_size, none_ok=True)  # 0 is not "the largest square": that is null
+        if self.n_mfcc > self.n_mels:
+            raise ValueError(f"data.features.n_mfcc={self.n_mfcc} exceeds n_mels={self.n_mels} (the DCT of "
+                             f"{self.n_mels} mel energies has {self.n_mels} coefficients)")
+        for name in ("window_s", "audio_tolerance_s", "preemphasis", "f_min"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"data.features.{name} must be a number >= 0, got {value!r}")
+        if self.window_s <= 0:
+            raise ValueError(f"data.features.window_s must be > 0 seconds, got {self.window_s!r}")
+        if self.f_max is not None and not self.f_max > self.f_min:
+            raise ValueError(f"data.features.f_max={self.f_max!r} must exceed f_min={self.f_min!r} (or be null)")
+
+
+def check_audio_rate(path: Path, rate: int, cfg: FeatureConfig) -> None:
+    """Refuse a recording whose rate leaves the MFCCs meaningless; warn where only the top mel filters go empty.
+
+    The analysis window must hold at least two samples per mel filter, and the recording's own band (up to half
+    its rate: resampling up adds nothing) must reach at least half of the mel filters; those above it see only
+    resampling noise.
+    """
+    feature_rate = cfg.sample_rate or rate
+    window = int(round(cfg.window_s * feature_rate))
+    if window < 2 * cfg.n_mels:
+        raise SceneFormatError(f"{path}: at {feature_rate} Hz a {cfg.window_s:g} s window holds {window} samples, "
+                               f"too few for {cfg.n_mels} mel filters (at least {2 * cfg.n_mels}): the recording's "
+                               f"rate ({rate} Hz) is too low for these features")
+    f_max = cfg.f_max or feature_rate / 2
+    mels = np.linspace(_hz_to_mel(cfg.f_min), _hz_to_mel(f_max), cfg.n_mels + 2)
+    empty = int((mels[:cfg.n_mels] >= _hz_to_mel(rate / 2)).sum())  # filters starting above the file's band
+    if empty > cfg.n_mels // 2:
+        raise SceneFormatError(
+            f"{path}: recorded at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, but the mel filters span "
+            f"{cfg.f_min:g}-{f_max:g} Hz at the feature rate {feature_rate} Hz: {empty} of {cfg.n_mels} would see "
+            "only resampling noise; set data.features.sample_rate=null to analyse it at its own rate"
+        )
+    if empty:
+        log.warning("%s: recorded at %d Hz; %d of the %d mel filters lie above its %g Hz band and see only "
+                    "resampling noise (data.features.sample_rate=null analyses it at its own rate)",
+                    path, rate, empty, cfg.n_mels, rate / 2)
+
+
+def _hz_to_mel(hz: float) -> float:  # HTK, as the MFCC transform's mel_scale="htk"
+    return 2595.0 * math.log10(1.0 + hz / 700.0)
 
 
 # ---------------------------------------------------------------------------------------------------- audio
@@ -113,7 +174,7 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
     out = np.empty((n_frames, cfg.n_mfcc), dtype=np.float32)
     chunks = range(0, n_frames, cfg.chunk_frames)
     with torch.no_grad():
-        for start in tqdm(chunks, desc="MFCC", unit="chunk", disable=not progress, leave=False):
+        for start in tqdm(chunks, desc="MFCC", unit="chunk", disable=not progress):
             idx = torch.from_numpy(centres[start:start + cfg.chunk_frames])
             frames = torch.zeros(len(idx), cfg.n_fft)
             frames[:, offset:offset + win] = padded[idx[:, None] + taps[None, :]]  # padded index c+left-left
@@ -124,11 +185,13 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
 # --------------------------------------------------------------------------------------------------- images
 
 
-def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> np.ndarray:
-    frames = [crop_resize(f, cfg.crop_size, cfg.image_size, source) for f in
-              tqdm(iter_frames(source, fps), desc=f"frames {source.parent.name}", unit="fr", disable=not progress,
-                   leave=False)]
-    return np.stack(frames)
+def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, tuple[int, int]]:
+    """Centre crops of every frame, and the frames' (width, height)."""
+    crops, size = [], None
+    for frame in tqdm(iter_frames(source, fps), desc=f"frames {source.parent.name}", unit="fr", disable=not progress):
+        size = size or (frame.shape[1], frame.shape[0])
+        crops.append(crop_resize(frame, cfg.crop_size, cfg.image_size, source))
+    return np.stack(crops), size
 
 
 # ---------------------------------------------------------------------------------------------------- cache
@@ -141,27 +204,30 @@ class SplitFeatures:
     mfcc: np.ndarray  # (N, n_mfcc) float32
     images: np.ndarray  # (N, S, S, 3) uint8, RGB
     labels: np.ndarray | None  # (N,) int64 class indices, None when the split has no labels.csv
+    frame_size: tuple[int, int] | None = None  # (width, height) of the source frames
 
     @property
     def n_frames(self) -> int:
         return len(self.mfcc)
 
 
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def _hash_files(paths: Iterable[Path]) -> list[list]:
-    out = []
-    for path in paths:
-        digest = hashlib.sha256()
-        with path.open("rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-        out.append([path.name, path.stat().st_size, digest.hexdigest()])
-    return out
+    """[name, size, sha256] of each input file (the cache key)."""
+    return [[path.name, path.stat().st_size, _sha256(path)] for path in paths]
 
 
 def cache_key(scene: SceneInfo, split: str, cfg: FeatureConfig) -> str:
     split_dir = existing_split_dir(scene, split)
     source = video_source(split_dir)
-    files = sorted(source.iterdir()) if source.is_dir() else [source]
+    files = frame_files(source) if source.is_dir() else [source]
     payload = {
         "version": FEATURE_VERSION,
         "fps": scene.fps,
@@ -179,51 +245,122 @@ def existing_split_dir(scene: SceneInfo, split: str) -> Path:
     return split_dir
 
 
-def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Decode and validate one split: (mfcc, images). No caching."""
+def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig,
+                  progress: bool = False) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Decode and validate one split: (mfcc, images, frame size). No caching."""
     split_dir = existing_split_dir(scene, split)
     source = video_source(split_dir)
     wav = audio_path(split_dir)
     audio, rate = read_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
-    images = read_images(source, scene.fps, cfg, progress)
+    check_audio_rate(wav, rate, cfg)
+    images, frame_size = read_images(source, scene.fps, cfg, progress)
     check_audio_covers_video(wav, audio.shape[0], rate, len(images), scene.fps, cfg.audio_tolerance_s)
     extra_s = audio.shape[0] / rate - len(images) / scene.fps
     if extra_s > 1.0:
         log.warning("%s: the audio runs %.2f s past the last video frame; only its start is used "
                     "(sample 0 is taken as the time of frame 0)", wav, extra_s)
     mfcc = mfcc_per_frame(audio, rate, len(images), scene.fps, cfg, progress)
-    return mfcc, images
+    return mfcc, images, frame_size
 
 
 def cache_entry(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path) -> Path:
-    """The cache directory of one split's features: named by the split's content hash (every input file is read
-    once here; call it once per run and keep the path)."""
-    return Path(cache_dir) / f"{scene.name}-{split}-{cache_key(scene, split, cfg)[:20]}"
+    """The cache directory of one split's features: a safe slug of the scene name plus the split's content hash,
+    always directly inside ``cache_dir`` whatever scene.yaml's name says (every input file is read once here; call
+    it once per run and keep the path)."""
+    slug = re.sub(r"[^A-Za-z0-9_-]+", "_", scene.name).strip("_")[:40] or "scene"
+    return Path(cache_dir) / f"{slug}-{split}-{cache_key(scene, split, cfg)[:20]}"
 
 
-def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path, progress: bool = False) -> None:
-    """Extract one split into ``entry`` unless it is there (written atomically: a killed run leaves nothing)."""
+CACHED_ARRAYS = ("mfcc", "images")
+
+
+def _array_record(path: Path) -> dict:
+    array = np.load(path, mmap_mode="r")
+    return {"shape": list(array.shape), "dtype": str(array.dtype), "bytes": path.stat().st_size,
+            "sha256": _sha256(path)}
+
+
+def verify_entry(entry: Path) -> str | None:
+    """None when every array of a cache entry has the shape, dtype, size and digest its meta.json recorded;
+    otherwise what is wrong."""
+    try:
+        meta = json.loads((entry / "meta.json").read_text())
+        records = meta["arrays"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "meta.json is unreadable or has no array digests (written by an older terrain?)"
+    for name in CACHED_ARRAYS:
+        path = entry / f"{name}.npy"
+        try:
+            found = _array_record(path)
+        except (OSError, ValueError) as err:
+            return f"{path.name} is unreadable ({err})"
+        expected = records.get(name) if isinstance(records, dict) else None
+        if found != expected:
+            what = [k for k in ("shape", "dtype", "bytes", "sha256") if not expected or found[k] != expected.get(k)]
+            return f"{path.name} differs from what was written ({', '.join(what)})"
+        if found["shape"][0] != meta.get("n_frames"):
+            return f"{path.name} has {found['shape'][0]} rows for {meta.get('n_frames')} frames"
+    return None
+
+
+def writable(directory: Path) -> bool:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            return True
+    except OSError:
+        return False
+
+
+def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path, progress: bool = False) -> bool:
+    """Make ``entry`` hold the split's verified features; False when the cache cannot be written (read-only
+    directory: the caller extracts in memory).
+
+    An existing entry is verified against the digests in its meta.json; a damaged one (zeroed, truncated,
+    replaced) is discarded with a warning and extracted again. Writing is atomic: a killed run leaves only a
+    hidden temporary folder, removed by the next run once its writer is gone.
+    """
     if (entry / "meta.json").is_file():
-        log.info("reusing cached features %s", entry)
-        return
-    mfcc, images = extract_split(scene, split, cfg, progress)
+        problem = verify_entry(entry)
+        if problem is None:
+            log.info("reusing cached features %s", entry)
+            return True
+        log.warning("%s: %s; discarding this cache entry and extracting again", entry, problem)
+        shutil.rmtree(entry, ignore_errors=True)
+        if entry.exists():
+            log.warning("%s: cannot remove the damaged entry; extracting in memory", entry)
+            return False
+    if not writable(entry.parent):
+        log.warning("%s: the cache directory is not writable; extracting %s/%s in memory (nothing is cached: "
+                    "set paths.cache_dir to a writable folder to reuse features)", entry.parent, scene.name, split)
+        return False
+    for stale in remove_stale_temporaries(entry.parent):
+        log.info("removed %s, left unfinished by a killed run", stale)
+    mfcc, images, frame_size = extract_split(scene, split, cfg, progress)
     with atomic_directory(entry) as tmp:
         np.save(tmp / "mfcc.npy", mfcc)
         np.save(tmp / "images.npy", images)
-        (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg)}))
+        arrays = {name: _array_record(tmp / f"{name}.npy") for name in CACHED_ARRAYS}
+        (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg), "arrays": arrays,
+                                                  "frame_size": list(frame_size)}))
     log.info("cached features of %s/%s in %s", scene.name, split, entry)
+    return True
 
 
-def read_split(scene: SceneInfo, split: str, mfcc: np.ndarray, images: np.ndarray) -> SplitFeatures:
+def read_split(scene: SceneInfo, split: str, mfcc: np.ndarray, images: np.ndarray,
+               frame_size: tuple[int, int] | None) -> SplitFeatures:
     """Features plus the split's labels.csv, when it has one."""
     labels_file = scene.split_dir(split) / "labels.csv"
     labels = read_labels(labels_file, scene.classes, len(mfcc)) if labels_file.exists() else None
-    return SplitFeatures(mfcc=mfcc, images=images, labels=labels)
+    return SplitFeatures(mfcc=mfcc, images=images, labels=labels,
+                         frame_size=None if frame_size is None else tuple(frame_size))
 
 
 def read_cached(scene: SceneInfo, split: str, entry: Path) -> SplitFeatures:
     """A cache entry's features (images memory-mapped)."""
-    return read_split(scene, split, np.load(entry / "mfcc.npy"), np.load(entry / "images.npy", mmap_mode="r"))
+    meta = json.loads((entry / "meta.json").read_text())
+    return read_split(scene, split, np.load(entry / "mfcc.npy"), np.load(entry / "images.npy", mmap_mode="r"),
+                      meta.get("frame_size"))
 
 
 def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path | None,
@@ -233,5 +370,6 @@ def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_
     if cache_dir is None:
         return read_split(scene, split, *extract_split(scene, split, cfg, progress))
     entry = cache_entry(scene, split, cfg, cache_dir)
-    ensure_cached(scene, split, cfg, entry, progress)
+    if not ensure_cached(scene, split, cfg, entry, progress):
+        return read_split(scene, split, *extract_split(scene, split, cfg, progress))
     return read_cached(scene, split, entry)

@@ -20,15 +20,14 @@ import torch
 from terrain.datamodules.scene import SceneFormatError
 
 
-def crop_resize(frame: np.ndarray, crop_size: int | None, image_size: int, source: Path | None = None) -> np.ndarray:
+def crop_resize(frame: np.ndarray, crop_size: int | None, image_size: int, source: Path | None = None,
+                advice: str = "set data.features.crop_size to null for the largest centred square") -> np.ndarray:
     """Centre square crop resized to ``image_size``: (image_size, image_size, 3) uint8."""
     h, w = frame.shape[:2]
     side = crop_size or min(h, w)
     if side > min(h, w):
-        raise SceneFormatError(
-            f"{source or 'frame'}: frames are {w}x{h}, smaller than the {side}x{side} centre crop "
-            "(set data.features.crop_size to null for the largest centred square)"
-        )
+        raise SceneFormatError(f"{source or 'frame'}: frames are {w}x{h}, smaller than the {side}x{side} centre crop "
+                               f"({advice})")
     top, left = (h - side) // 2, (w - side) // 2
     crop = frame[top:top + side, left:left + side]
     if side != image_size:
@@ -42,9 +41,24 @@ class ImagePreprocessing:
     image_size: int
     image_mean: Sequence[float]  # per RGB channel, of the train split's crops in [0, 1]
     image_std: Sequence[float]
+    source_size: Sequence[int] | None = None  # (width, height) of the training frames; None: not recorded
 
     def crop(self, frame: np.ndarray, source: Path | None = None) -> np.ndarray:
-        return crop_resize(frame, self.crop_size, self.image_size, source)
+        trained = f"{self.source_size[0]}x{self.source_size[1]} " if self.source_size else ""
+        return crop_resize(frame, self.crop_size, self.image_size, source,
+                           advice=f"the classifier was trained on centre crops of {trained}frames; give frames of "
+                                  "the training camera's size")
+
+    def field_of_view_warning(self, frame: np.ndarray, source: Path | None = None) -> str | None:
+        """What is wrong when frames differ in size from the training frames: a fixed-pixel crop then covers
+        another part of the view (and the textures another scale)."""
+        h, w = frame.shape[:2]
+        if self.source_size is None or (w, h) == tuple(self.source_size):
+            return None
+        crop = f"the {self.crop_size}-pixel centre crop" if self.crop_size else "the largest centred square"
+        return (f"{source or 'input'}: frames are {w}x{h} but the classifier was trained on "
+                f"{self.source_size[0]}x{self.source_size[1]} frames; {crop} covers another field of view, so "
+                "predictions may be wrong (resize the video to the training size, or retrain)")
 
     @cached_property
     def _mean_std(self) -> tuple[torch.Tensor, torch.Tensor]:  # built once, not per frame
@@ -61,9 +75,11 @@ class ImagePreprocessing:
         """Plain types only: stored in checkpoints as hyper-parameters."""
         d = asdict(self)
         d["image_mean"], d["image_std"] = [float(v) for v in self.image_mean], [float(v) for v in self.image_std]
+        d["source_size"] = None if self.source_size is None else [int(v) for v in self.source_size]
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "ImagePreprocessing":
+        size = d.get("source_size")
         return cls(crop_size=d["crop_size"], image_size=d["image_size"], image_mean=tuple(d["image_mean"]),
-                   image_std=tuple(d["image_std"]))
+                   image_std=tuple(d["image_std"]), source_size=None if size is None else tuple(size))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -51,7 +52,10 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
     if not path.is_file():
         raise SceneFormatError(f"{path}: missing; every scene directory needs a scene.yaml (see docs/DATASET.md)")
     try:
-        meta = yaml.safe_load(path.read_text())
+        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as err:
+        raise SceneFormatError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}); scene.yaml is a "
+                               "UTF-8 YAML file with name, fps and classes") from None
     except yaml.YAMLError as err:
         raise SceneFormatError(f"{path}: not valid YAML ({err})") from err
     if not isinstance(meta, dict):
@@ -66,6 +70,9 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
         raise SceneFormatError(f"{path}: no 'classes' given; list the terrain class names, e.g. 'classes: [Tile, Carpet]'")
     if not isinstance(classes, list) or not all(isinstance(c, str) and c.strip() for c in classes):
         raise SceneFormatError(f"{path}: 'classes' must be a list of non-empty names, got {classes!r}")
+    padded = [c for c in classes if c != c.strip()]
+    if padded:  # labels.csv entries are stripped, so "Tile " could never match one
+        raise SceneFormatError(f"{path}: class names must not start or end with spaces: {padded}")
     if len(set(classes)) != len(classes):
         raise SceneFormatError(f"{path}: 'classes' lists a name twice: {classes}")
     synthetic = meta.get("synthetic") if isinstance(meta.get("synthetic"), dict) else {}
@@ -85,11 +92,35 @@ def _find_one(split_dir: Path, names: Sequence[str], what: str) -> Path:
 
 
 def video_source(split_dir: Path) -> Path:
-    """The split's video file or frames/ folder."""
-    frames = split_dir / "frames"
-    if frames.is_dir():
-        return frames
-    return _find_one(split_dir, VIDEO_NAMES + ("frames/",), "video")
+    """The split's video file or frames/ folder (exactly one of them)."""
+    found = [split_dir / n for n in VIDEO_NAMES + ("frames",) if (split_dir / n).exists()]
+    if len(found) > 1:
+        raise SceneFormatError(f"{split_dir}: holds {' and '.join(p.name for p in found)}; a split has one video "
+                               "source, remove the others")
+    if not found:
+        raise SceneFormatError(f"{split_dir}: missing video (expected one of {', '.join(VIDEO_NAMES)} or frames/)")
+    return found[0]
+
+
+def _natural_key(name: str) -> tuple:
+    """``frame_10`` after ``frame_9``: digit runs compare as numbers."""
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name))
+
+
+def frame_files(folder: Path) -> list[Path]:
+    """The images of a frames folder in time order: names sorted naturally (``2.png`` before ``10.png``).
+
+    Two names that differ only in zero padding (``7.png``, ``007.png``) have no order: refused.
+    """
+    files = [p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")]
+    if not files:
+        raise SceneFormatError(f"{folder}: frames folder holds no images ({', '.join(IMAGE_SUFFIXES)})")
+    keyed = sorted(((_natural_key(p.stem), p) for p in files), key=lambda kp: (kp[0], kp[1].name))
+    for (k1, p1), (k2, p2) in zip(keyed, keyed[1:]):
+        if k1 == k2:
+            raise SceneFormatError(f"{folder}: {p1.name} and {p2.name} number the same frame; name frames so that "
+                                   "each number occurs once (e.g. 000000.png, 000001.png, ...)")
+    return [p for _, p in keyed]
 
 
 def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
@@ -99,13 +130,16 @@ def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
     scene.yaml's (that would misalign audio and video).
     """
     if source.is_dir():
-        files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not files:
-            raise SceneFormatError(f"{source}: frames folder holds no images ({', '.join(IMAGE_SUFFIXES)})")
-        for path in files:
+        first = None
+        for path in frame_files(source):
             img = cv2.imread(str(path), cv2.IMREAD_COLOR)
             if img is None:
                 raise SceneFormatError(f"{path}: not a readable image")
+            if first is None:
+                first = (path, img.shape)
+            elif img.shape != first[1]:  # a fixed-pixel crop would cover another field of view
+                raise SceneFormatError(f"{path}: {img.shape[1]}x{img.shape[0]} pixels, but {first[0].name} is "
+                                       f"{first[1][1]}x{first[1][0]}; every frame of a folder must have one size")
             yield cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         return
     if not source.is_file():
@@ -141,7 +175,11 @@ def audio_path(split_dir: Path) -> Path:
 
 
 def read_audio(path: Path) -> tuple[np.ndarray, int]:
-    """Return (samples (n, channels) float32, sample rate); rejects empty, silent and non-finite audio."""
+    """Return (mono samples (n,) float32, sample rate): channels averaged, as the features use them.
+
+    Rejects empty and non-finite audio, and a mono mix that carries nothing: all zeros (also channels that cancel
+    each other, e.g. a stereo pair in anti-phase) or one constant value.
+    """
     if not path.is_file():
         raise SceneFormatError(f"{path}: audio file missing")
     try:
@@ -155,7 +193,14 @@ def read_audio(path: Path) -> tuple[np.ndarray, int]:
         raise SceneFormatError(f"{path}: the audio contains NaN or Inf ({bad} samples)")
     if not np.any(data):
         raise SceneFormatError(f"{path}: the audio is all zeros (was the microphone connected?)")
-    return data, int(rate)
+    mono = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
+    # cancelling channels leave at most rounding noise: 60 dB below the channels themselves
+    if data.shape[1] > 1 and np.sqrt(np.mean(mono.astype(np.float64) ** 2)) < 1e-3 * np.sqrt(np.mean(data.astype(np.float64) ** 2)):
+        raise SceneFormatError(f"{path}: the {data.shape[1]} channels cancel to silence when mixed to mono "
+                               "(one channel in anti-phase?); keep the microphone's channel only")
+    if np.ptp(mono) == 0:
+        raise SceneFormatError(f"{path}: the audio is one constant value ({mono[0]:g}) throughout: no signal")
+    return np.ascontiguousarray(mono), int(rate)
 
 
 def check_audio_covers_video(path: Path, n_samples: int, rate: int, n_frames: int, fps: float,
@@ -178,8 +223,12 @@ def read_labels(path: Path, classes: Sequence[str], n_frames: int) -> np.ndarray
     if not path.is_file():
         raise SceneFormatError(f"{path}: labels file missing")
     index = {name: i for i, name in enumerate(classes)}
-    with path.open(newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError as err:
+        raise SceneFormatError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}); save labels.csv as "
+                               "UTF-8 (class names must match scene.yaml's)") from None
     if not rows or [c.strip() for c in rows[0]] != ["frame", "label"]:
         raise SceneFormatError(f"{path}: the header must be 'frame,label', got {','.join(rows[0]) if rows else 'nothing'!r}")
     body = [r for r in rows[1:] if r]

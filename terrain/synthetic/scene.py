@@ -60,7 +60,7 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
 
     def frames():
         for frame, segment in tqdm(rendered, total=n_frames, desc=f"render {scene_name}/{split}", unit="fr",
-                                   leave=False):
+                                   ):
             labels.append(class_names[route.segments[segment].cls])
             yield frame
 
