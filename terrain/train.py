@@ -107,7 +107,7 @@ def fit_stage(cfg: DictConfig, stage: str, module: L.LightningModule, dm, callba
     resume_from = str(ckpt) if cfg.get("resume") and ckpt.is_file() else None
     if resume_from:
         log.info("%s: continuing from %s", stage, ckpt)
-    trainer.fit(module, datamodule=dm, ckpt_path=resume_from)
+    trainer.fit(module, datamodule=dm, ckpt_path=resume_from, weights_only=True)  # tensors and containers only
     return trainer
 
 

@@ -20,7 +20,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import soundfile as sf
 import yaml
 
 from helpers import ROOT, make_cfg, make_recorded_split, read_csv

@@ -32,6 +32,7 @@ from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_en
                                           load_split_features, read_cached)
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info
+from terrain.io import remove_stale_temporaries
 from terrain.log import RankedLogger
 
 log = RankedLogger(__name__)
@@ -52,6 +53,8 @@ def resolve_scene_dir(name: str, data_dir: str | Path, synthetic: Mapping[str, A
         nuisance = synthetic.get("nuisance", "hard")
         scene_dir = synthetic_scene_dir(data_dir, name, size, seed, nuisance)
         if not (scene_dir / "scene.yaml").is_file():
+            if scene_dir.parent.is_dir():
+                remove_stale_temporaries(scene_dir.parent)  # scenes half-written by killed runs
             generate_scene(scene_dir, name, size=size, seed=seed, classes=synthetic.get("classes"),
                            frames=synthetic.get("frames"), nuisance=nuisance)
         return scene_dir
