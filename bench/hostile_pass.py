@@ -245,7 +245,7 @@ def _damaged_cache(c: Case, damage) -> tuple[str, str]:
     entry = next(p for p in (c.data / "cache").iterdir() if "-train-" in p.name)
     damage(entry / "mfcc.npy")
     r = c.train(run="damaged")
-    outcome, evidence = warned(r, r"mfcc.npy differs from what was written \([a-z0-9, ]+\); discarding")
+    outcome, evidence = warned(r, r"mfcc.npy (differs from what was written \([a-z0-9, ]+\)|is unreadable \([^)]*\)); discarding")
     if outcome != "FAIL" and c.metrics("damaged")["cluster"] != c.metrics("clean")["cluster"]:
         return "FAIL", "the rerun's cluster metrics differ from the clean run's"
     return outcome, f"{evidence}; rerun's metrics equal the clean run's"
@@ -283,7 +283,7 @@ def failed_rerun_in_reused_directory(c: Case):
     c.train("clustering.n_clusters=1000")  # fails after it started: the old metrics.json must not count
     r = c.cli("terrain.report", str(c.out / "run"))
     record = json.loads((c.out / "run" / "run.json").read_text())
-    if r.returncode != 0 and "no metrics.json found" in r.stderr + r.stdout and record["status"] == "failed":
+    if r.returncode != 0 and "no finished run found (1 that did not finish)" in r.stderr + r.stdout and record["status"] == "failed":
         return "correct", f"run.json status failed; report: {(r.stderr + r.stdout).strip().splitlines()[-1][:100]}"
     return "FAIL", f"report rc {r.returncode}, status {record['status']}"
 

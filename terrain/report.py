@@ -219,7 +219,7 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"{root}: not a directory")
         found, dead = collect(root)
         if not found:
-            raise SystemExit(f"{root}: no metrics.json found" + (f" ({len(dead)} runs that did not finish)" if dead else ""))
+            raise SystemExit(f"{root}: no finished run found" + (f" ({len(dead)} that did not finish)" if dead else " (no metrics.json)"))
         runs += found
         failed += dead
     check_unique(runs)

@@ -49,7 +49,7 @@ def test_report_tables(tmp_path, capsys):
 
 
 def test_report_on_empty_dir(tmp_path):
-    with pytest.raises(SystemExit, match="no metrics.json found"):
+    with pytest.raises(SystemExit, match=r"no finished run found \(no metrics.json\)"):
         main([str(tmp_path)])
 
 
