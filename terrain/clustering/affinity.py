@@ -65,3 +65,41 @@ def concat_distance(za, zv, scale: str = "none") -> np.ndarray:
         return pairwise_distances(np.hstack([za, zv]))
     # with scaling, combine the scaled per-modality distances the way a concatenation would
     return np.sqrt(pairwise_distances(za, scale) ** 2 + pairwise_distances(zv, scale) ** 2)
+
+
+class DistanceScale:
+    """The map from raw Euclidean distances to ``scale``d ones (one of MATRIX_SCALES), fitted on the pairwise
+    distances of a reference set of rows, so that distances from any row to that set are scaled exactly as the
+    set's own matrix is by :func:`pairwise_distances` (ranks with rankdata's average for ties).
+
+    >>> ref = np.array([[0.0], [1.0], [3.0]])
+    >>> scale = DistanceScale("median").fit(ref)
+    >>> scale.transform(cdist(ref, ref)).tolist() == pairwise_distances(ref, "median").tolist()
+    True
+    """
+
+    def __init__(self, scale: str = "none"):
+        if scale not in MATRIX_SCALES:
+            raise ValueError(f"scale must be one of {MATRIX_SCALES} for a distance matrix, got {scale!r}")
+        self.scale = scale
+
+    def fit(self, X) -> "DistanceScale":
+        X = as_features(X)
+        D = cdist(X, X)
+        off = D[~np.eye(len(D), dtype=bool)]
+        self.median_ = float(np.median(off)) if off.size else 0.0
+        self.sorted_ = np.sort(off) if self.scale == "rank" else None
+        return self
+
+    def transform(self, D: np.ndarray, same_rows: bool = False) -> np.ndarray:
+        """``same_rows``: D is the reference set's own matrix, whose diagonal stays 0 (as pairwise_distances)."""
+        if self.scale == "median":
+            return D / self.median_ if self.median_ > 0 else D
+        if self.scale == "rank" and len(self.sorted_):
+            left = np.searchsorted(self.sorted_, D, side="left")
+            right = np.searchsorted(self.sorted_, D, side="right")
+            ranks = (left + 1 + right) / 2.0 / len(self.sorted_)
+            if same_rows:
+                np.fill_diagonal(ranks, 0.0)
+            return ranks
+        return D

@@ -16,7 +16,9 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
 
 from terrain.clustering._validation import as_features
-from terrain.clustering.affinity import SCALES, concat_distance, pairwise_distances, standardise, switching_distance
+from scipy.spatial.distance import cdist
+
+from terrain.clustering.affinity import SCALES, DistanceScale, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
@@ -50,6 +52,32 @@ def _features(X: Mapping[str, np.ndarray], keys: Sequence[str]) -> list[np.ndarr
     if len({len(a) for a in arrays}) != 1:
         raise ValueError(f"feature keys {list(keys)} have different frame counts: {[len(a) for a in arrays]}")
     return arrays
+
+
+class _SequenceDistance:
+    """Eq. 3 (or the concatenation it replaces) between any sequences, scaled as the reference sequences' own
+    matrices: ``distance(rows, cols)`` builds only the block asked for."""
+
+    def __init__(self, ma: np.ndarray, mv: np.ndarray, reference: np.ndarray, scale: str, switching: bool):
+        self.ma, self.mv, self.scale, self.switching = ma, mv, scale, switching
+        self.reference = np.flatnonzero(reference)
+        self.audio = DistanceScale(scale).fit(ma[self.reference])
+        self.visual = DistanceScale(scale).fit(mv[self.reference])
+
+    def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        same = np.array_equal(rows, cols)
+        return (self.audio.transform(cdist(self.ma[rows], self.ma[cols]), same),
+                self.visual.transform(cdist(self.mv[rows], self.mv[cols]), same))
+
+    def __call__(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        if not self.switching and self.scale == "none":  # one Euclidean distance over [za, zv]
+            both = np.hstack([self.ma, self.mv])
+            return cdist(both[rows], both[cols])
+        da, dv = self.parts(rows, cols)
+        return np.minimum(da, dv) if self.switching else np.sqrt(da ** 2 + dv ** 2)
+
+    def visual_share(self) -> float:
+        return visual_share(*self.parts(self.reference, self.reference))
 
 
 def _dense(labels: np.ndarray) -> np.ndarray:
@@ -97,6 +125,11 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         microphone hears the floor the camera saw lag frames earlier. "auto" estimates it (terrain.clustering.lag).
     max_lag_frames : int
         Upper bound of the "auto" estimate.
+    max_sequences : int
+        Memory bound (not in the paper): eq. 3 is a matrix over sequences, so at most this many (the longest)
+        enter the agglomerative step and fit the distance scales; the others join the cluster they are closest
+        to on average, as short sequences do with ``anchor_frames``. 2000 sequences: ~32 MB per matrix. Real
+        drives give ~1-3 sequences per 100 frames, so a 1-hour drive (108,000 frames) is near the bound.
     max_clusters : int
         Upper bound for the ``"auto"`` counts.
     random_state : int
@@ -117,7 +150,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     n_clusters_ : int
         Number of clusters found.
     visual_share_ : float
-        Share of sequence pairs whose eq. 3 minimum is the visual distance (after scaling).
+        Share of (reference) sequence pairs whose eq. 3 minimum is the visual distance (after scaling).
+    n_reference_sequences_ : int
+        Sequences that entered eq. 3's matrix: all, or ``max_sequences``.
     lag_frames_ : int
         The lag applied (estimated when ``lag_frames="auto"``).
     lag_gain_ : float
@@ -130,9 +165,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
                  min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
-                 max_clusters: int = 10, random_state: int = 0):
+                 max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0):
         self.n_clusters = n_clusters
         self.n_sequence_components = n_sequence_components
+        self.max_sequences = max_sequences
         self.components_per_cluster = components_per_cluster
         self.n_init = n_init
         self.proposal = proposal
@@ -155,7 +191,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"linkage must be one of {LINKAGES}, got {self.linkage!r}")
         if self.scale not in SCALES:
             raise ValueError(f"scale must be one of {SCALES}, got {self.scale!r}")
-        for name in ("components_per_cluster", "n_init", "max_lag_frames"):
+        for name in ("components_per_cluster", "n_init", "max_lag_frames", "max_sequences"):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
                 raise ValueError(f"{name} must be a{' non-negative' if name == 'max_lag_frames' else ' positive'} "
@@ -190,27 +226,31 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         smoothed = merge_short_sequences(self.audio_labels_, self.min_sequence_frames)
         self.sequence_ids_ = sequence_ids(smoothed)
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
-        matrix_scale = "none" if self.scale == "zscore" else self.scale
-        if self.switching:
-            D = switching_distance(ma, mv, matrix_scale)
-        else:
-            D = concat_distance(ma, mv, matrix_scale)
-        self.visual_share_ = visual_share(pairwise_distances(ma, matrix_scale), pairwise_distances(mv, matrix_scale))
         counts = np.bincount(self.sequence_ids_)
-        anchors = counts >= self.anchor_frames
-        if anchors.sum() < 2:  # too few long sequences: every sequence is an anchor
-            anchors[:] = True
+        # Reference set: every sequence, or the max_sequences longest (eq. 3 is an S x S matrix: memory bound).
+        # The distance scales are fitted on it; only its members can be anchors of the agglomerative step.
+        reference = np.zeros(len(counts), dtype=bool)
+        reference[np.argsort(-counts, kind="stable")[:self.max_sequences]] = True
+        self.n_reference_sequences_ = int(reference.sum())
+        anchors = reference & (counts >= self.anchor_frames)
+        if anchors.sum() < 2:  # too few long sequences: every reference sequence is an anchor
+            anchors = reference.copy()
         if self.n_clusters != "auto" and anchors.sum() < self.n_clusters:
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {int(anchors.sum())} clusters (the audio EM found too few sequences; "
                           "raise components_per_cluster)", UserWarning, stacklevel=2)
+        distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
+                                     self.switching)
+        self.visual_share_ = distance.visual_share()
+        ia = np.flatnonzero(anchors)
         labels = np.empty(len(counts), dtype=np.int64)
-        labels[anchors] = agglomerate(D[np.ix_(anchors, anchors)], self.n_clusters, self.linkage, counts[anchors],
-                                      self.max_clusters)
-        if (~anchors).any():
-            ks = np.unique(labels[anchors])
-            to_clusters = np.stack([D[np.ix_(~anchors, anchors & (labels == k))].mean(1) for k in ks], axis=1)
-            labels[~anchors] = ks[to_clusters.argmin(1)]
+        labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters)
+        rest = np.flatnonzero(~anchors)
+        ks = np.unique(labels[ia])
+        for start in range(0, len(rest), 1024):  # the others join the cluster they are closest to on average
+            rows = rest[start:start + 1024]
+            d = distance(rows, ia)
+            labels[rows] = ks[np.stack([d[:, labels[ia] == k].mean(1) for k in ks], axis=1).argmin(1)]
         self.sequence_labels_ = labels
         self.labels_ = self.sequence_labels_[self.sequence_ids_]
         self.n_sequences_ = len(counts)

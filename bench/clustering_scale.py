@@ -1,0 +1,89 @@
+"""Seconds and peak memory of the clustering stage at 10k / 100k / 1M frames.
+
+    .venv/bin/python bench/clustering_scale.py [--frames 10000 100000] [--methods ours audio_em ...] [--threads 2]
+
+Latents are simulated like a drive's: terrain stretches of 4-20 s at 30 fps over 4 classes, 16-d audio and visual
+latents per frame = the class's mean + a slow drift + per-frame noise strong enough that the sequence EM
+over-segments (the sizes of real runs' latents, not their values: the cost depends on the frame and sequence
+counts). Each (method, size) is fitted in its own subprocess so that its peak RSS is its own; the table gives wall
+seconds of ``fit`` and the child's peak RSS (interpreter and imports included, ~150 MB).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+METHODS = {
+    "ours": "conf/clustering/ours.yaml",
+    "audio_em": {"_target_": "terrain.clustering.FrameClustering", "method": "em", "feature_keys": ["audio"]},
+    "audio_visual_em": {"_target_": "terrain.clustering.FrameClustering", "method": "em",
+                        "feature_keys": ["audio", "visual"]},
+    "audio_kmeans": {"_target_": "terrain.clustering.FrameClustering", "method": "kmeans", "feature_keys": ["audio"]},
+}
+
+
+def simulate(n_frames: int, n_classes: int = 4, dim: int = 16, seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    lengths = rng.integers(120, 600, size=n_frames // 120 + 2)
+    classes = rng.integers(0, n_classes, size=len(lengths))
+    labels = np.repeat(classes, lengths)[:n_frames]
+    out = {}
+    for key, noise in (("audio", 0.6), ("visual", 0.9)):
+        means = rng.standard_normal((n_classes, dim))
+        drift = np.cumsum(rng.standard_normal((n_frames, dim)) * 0.01, axis=0)
+        drift -= np.repeat(drift[::3000], 3000, axis=0)[:n_frames]  # drift stays local (re-centred every 100 s)
+        out[key] = (means[labels] + drift + noise * rng.standard_normal((n_frames, dim))).astype(np.float32)
+    return out
+
+
+def child(method: str, n_frames: int) -> None:
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    spec = METHODS[method]
+    cfg = OmegaConf.load(spec) if isinstance(spec, str) else OmegaConf.create(spec)
+    cfg.n_clusters, cfg.random_state = 4, 0
+    model = instantiate(cfg, _convert_="all")
+    X = simulate(n_frames)
+    start = time.perf_counter()
+    model.fit(X)
+    seconds = time.perf_counter() - start
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"method": method, "frames": n_frames, "seconds": seconds, "peak_rss_mb": peak_mb,
+                      "n_sequences": int(getattr(model, "n_sequences_", 0)), "n_clusters": int(model.n_clusters_)}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        return child(args.child[0], int(args.child[1]))
+    env = {**os.environ, "OMP_NUM_THREADS": str(args.threads), "OPENBLAS_NUM_THREADS": str(args.threads),
+           "MKL_NUM_THREADS": str(args.threads)}
+    print(f"threads {args.threads}\n\n| method | frames | sequences | fit s | peak RSS MB |\n|---|---|---|---|---|")
+    for n in args.frames:
+        for method in args.methods:
+            r = subprocess.run([sys.executable, __file__, "--child", method, str(n)], capture_output=True, text=True,
+                               env=env, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+            if r.returncode:
+                print(f"| {method} | {n} | – | failed: {r.stderr.strip().splitlines()[-1][:120]} | – |", flush=True)
+                continue
+            row = json.loads(r.stdout.strip().splitlines()[-1])
+            print(f"| {method} | {n:,} | {row['n_sequences'] or '–'} | {row['seconds']:.1f} | {row['peak_rss_mb']:.0f} |",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
