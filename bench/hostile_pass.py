@@ -35,6 +35,7 @@ import torch
 import yaml
 
 from terrain.datamodules.scene import write_scene_info, write_split
+from terrain.io import _identity
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ["debug=fast", "threads=1", "logger=tensorboard", "stages.classifier.max_epochs=0"]
@@ -267,9 +268,10 @@ def killed_extraction_leftover(c: Case):
     c.scene()
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    left = c.data / "cache" / ".s-train-0123456789.abcd"
+    left = c.data / "cache" / ".s-train-0123456789.partial-abcd"
     left.mkdir(parents=True)
-    (left / ".owner").write_text(json.dumps({"host": os.uname().nodename, "pid": dead.pid}))
+    (left / ".owner").write_text(json.dumps({**_identity(), "pid": dead.pid}))
+    os.utime(left, (time.time() - 600,) * 2)  # killed ten minutes ago
     r = c.train()
     if r.returncode or left.exists():
         return "FAIL", f"rc {r.returncode}, leftover still there: {left.exists()}"

@@ -17,14 +17,20 @@ from pathlib import Path
 from typing import Iterator
 
 
-def _umask() -> int:
-    mask = os.umask(0)  # the only portable way to read it is to set it
+def current_umask() -> int:
+    try:  # Linux: read it without changing it (setting it, even briefly, races with other threads)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere the only way to read it is to set it
     os.umask(mask)
     return mask
 
 
 def _public(path: Path, directory: bool) -> None:
-    os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+    os.chmod(path, (0o777 if directory else 0o666) & ~current_umask())
 
 
 @contextlib.contextmanager
@@ -61,9 +67,9 @@ def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}{PARTIAL}", dir=path.parent))
     owner = tmp / OWNER_FILE
-    owner.write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid()}))
+    owner.write_text(json.dumps(_identity()))
     try:
         yield tmp
         owner.unlink()
@@ -78,32 +84,63 @@ def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
 
 
 OWNER_FILE = ".owner"  # in an unfinished atomic_directory: which process is writing it
+PARTIAL = ".partial-"  # in the name of every unfinished atomic_directory (and of nothing else)
 
 
-def remove_stale_temporaries(parent: str | os.PathLike, max_age_s: float = 24 * 3600) -> list[Path]:
+def _identity() -> dict:
+    """Who is writing: host, boot and PID namespace (a pid means something only within both), pid."""
+    ident = {"host": socket.gethostname(), "pid": os.getpid()}
+    try:
+        ident["boot"] = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        ident["pid_ns"] = os.stat("/proc/self/ns/pid").st_ino
+    except OSError:
+        pass
+    return ident
+
+
+def remove_stale_temporaries(parent: str | os.PathLike, max_age_s: float = 24 * 3600,
+                             min_age_s: float = 60.0) -> list[Path]:
     """Delete the unfinished :func:`atomic_directory` folders in ``parent`` that a killed process left behind.
 
-    A folder is stale when its writer, on this host, is no longer alive, or (another host, or no owner file) when
-    it has not changed for ``max_age_s``; a run writing one right now is never disturbed. Returns what was removed.
+    Only folders named as atomic_directory names them are considered. One is stale when its writer, judged on the
+    same host, boot and PID namespace, is no longer alive (and the folder is over ``min_age_s`` old), or, when
+    its writer cannot be judged from here (another machine or container, no owner file), when it has not changed
+    for ``max_age_s``. A run writing one right now is never disturbed. Returns what was removed.
     """
     removed = []
-    for tmp in Path(parent).glob(".*.*"):
+    here = _identity()
+    for tmp in Path(parent).glob(f".*{PARTIAL}*"):
         if not tmp.is_dir():
             continue
-        try:
-            owner = json.loads((tmp / OWNER_FILE).read_text())
-            mine = owner.get("host") == socket.gethostname()
-            alive = _pid_alive(int(owner["pid"])) if mine else None
-        except (OSError, ValueError, KeyError, TypeError):
-            mine, alive = False, None
         try:
             age = time.time() - tmp.stat().st_mtime
         except OSError:
             continue
-        if (mine and not alive) or (not mine and age > max_age_s):
+        try:
+            owner = json.loads((tmp / OWNER_FILE).read_text())
+            judged = all(owner.get(k) == here.get(k) for k in ("host", "boot", "pid_ns"))
+            dead = judged and not _pid_alive(int(owner["pid"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            judged = dead = False
+        if (dead and age > min_age_s) or (not judged and age > max_age_s):
             shutil.rmtree(tmp, ignore_errors=True)
             removed.append(tmp)
     return removed
+
+
+def discard_directory(path: str | os.PathLike) -> bool:
+    """Remove a folder others may be reading or about to replace: renamed away first (atomic), then deleted.
+    False when it could not be moved (it stays as it was)."""
+    path = Path(path)
+    doomed = path.with_name(f".{path.name}{PARTIAL}discard-{os.getpid()}-{time.monotonic_ns()}")
+    try:
+        os.rename(path, doomed)
+    except FileNotFoundError:
+        return True  # someone else discarded it already
+    except OSError:
+        return False
+    shutil.rmtree(doomed, ignore_errors=True)
+    return True
 
 
 def _pid_alive(pid: int) -> bool:

@@ -55,7 +55,7 @@ def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
         path = run / "metrics.json"
         if path.is_file() and (record is None and not (run / RUN_FILE).exists()):
             legacy.append(run)
-        if path.is_file() and (run in legacy or record.get("status") == "done"):
+        if path.is_file() and (run in legacy or (record or {}).get("status") == "done"):
             runs.append((run, json.loads(path.read_text())))
         else:
             failed.append(run)

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import os
 import time
+import zlib
 from pathlib import Path
 from typing import Any
 
 import hydra
 import lightning as L
+import numpy as np
 import torch
-import yaml
 from hydra.utils import instantiate
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
@@ -64,9 +65,15 @@ def start_run(cfg: DictConfig, out: Path) -> dict:
     for c in (config, written):
         c.pop("resume", None)
     if not cfg.get("resume"):
-        if (out / "metrics.json").exists():  # an earlier attempt in a reused directory
-            (out / "metrics.json").unlink()
-        return {"status": "running", "stages": {}, "config": config, "config_as_written": written}
+        if rank_zero_only.rank == 0:  # an earlier attempt in a reused directory: nothing of it may be taken as ours
+            (out / "metrics.json").unlink(missing_ok=True)
+            for old in (out / "checkpoints").glob("*") if (out / "checkpoints").is_dir() else []:
+                if old.is_file():
+                    old.unlink(missing_ok=True)
+        return {"status": "running", "stages": {}, "config": config, "config_as_written": written,
+                "overrides": task_overrides()}
+    if Path(cfg.resume).resolve() != out.resolve():
+        raise ValueError(f"resume={cfg.resume}: a run resumes in its own directory, but paths.output_dir is {out}")
     record = read_run(out)
     if record is None:
         raise ValueError(f"resume={cfg.resume}: {out / RUN_FILE} missing or unreadable; only runs started by this "
@@ -78,10 +85,25 @@ def start_run(cfg: DictConfig, out: Path) -> dict:
                or config_differences(record.get("config"), config))
     if changed:
         raise ValueError(f"resume={cfg.resume}: the configuration differs from the run's own ({'; '.join(changed[:8])}"
-                         f"{'; ...' if len(changed) > 8 else ''}); resume with the run's overrides "
-                         f"({out / '.hydra' / 'overrides.yaml'}) and from the directory it was started in")
+                         f"{'; ...' if len(changed) > 8 else ''}); `resume=<run dir>` alone takes the run's own "
+                         "overrides; run it from the directory the run was started in")
+    if rank_zero_only.rank == 0:  # a checkpoint the kill interrupted while it was written
+        for partial in (out / "checkpoints").glob(".*.partial"):
+            partial.unlink(missing_ok=True)
     log.info("resuming %s: finished stages %s", out, sorted(record.get("stages", {})) or "none")
     return {**record, "status": "running", "error": None}
+
+
+def stage_seed(seed: int, stage: str) -> int:
+    """A seed per (run seed, stage), unrelated to other runs' seeds (seed + 1 would be seed 1's)."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(stage.encode())]).generate_state(1)[0])
+
+
+def task_overrides() -> list[str] | None:
+    """The command line's overrides of this Hydra run (what ``resume=<run dir>`` repeats), None outside Hydra."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else None
 
 
 def train(cfg: DictConfig) -> float:
@@ -141,8 +163,11 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         sized = {"n_clusters": dm.num_classes} if "n_clusters" in rep_cfg and rep_cfg.n_clusters is None else {}
         representation = instantiate(rep_cfg, _convert_="all", **sized)
         trainer = fit_stage(cfg, "representation", representation, dm, list(callbacks.values()))
-        if pseudo_cb.result is None:  # resumed after its last epoch: fit had nothing left to train
+        if pseudo_cb.result is None:  # resumed after its last epoch: fit had nothing left to train, and tore down
+            representation.to(trainer.strategy.root_device)
             pseudo_cb.on_train_end(trainer, representation)
+            for logger in trainer.loggers:
+                logger.finalize("success")
         result: PseudoLabels = pseudo_cb.result
         timings["representation_s"] = time.perf_counter() - t - result.seconds
         timings["clustering_s"] = result.seconds
@@ -164,6 +189,9 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
 
     # -- stage 2: camera-only classifier on pseudo labels --------------------------------------------------
     t = time.perf_counter()
+    # Seeded afresh from (seed, stage): stage 2 then draws the same numbers whether stage 1 ran in this process,
+    # was resumed (Lightning's restart creates data iterators, which draw, in other places) or was skipped.
+    L.seed_everything(stage_seed(cfg.seed, "classifier"), workers=True, verbose=False)
     dm.install_pseudo_labels(result.labels)
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
                              class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
@@ -241,21 +269,23 @@ def with_run_overrides(argv: list[str]) -> list[str]:
     resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
     if not resume or resume[-1] in ("", "null"):
         return argv
-    stored = Path(resume[-1]) / ".hydra" / "overrides.yaml"
-    if not stored.is_file():
-        raise SystemExit(f"resume={resume[-1]}: {stored} missing; give the directory of a terrain.train run")
-    try:
-        overrides = yaml.safe_load(stored.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise SystemExit(f"{stored}: unreadable ({err})") from None
+    run_dir = Path(resume[-1])
+    record = read_run(run_dir)
+    if record is None:
+        raise SystemExit(f"resume={resume[-1]}: {run_dir / RUN_FILE} missing or unreadable; give the directory of "
+                         "a terrain.train run")
+    overrides = record.get("overrides")
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
-        raise SystemExit(f"{stored}: expected a list of overrides")
+        raise SystemExit(f"{run_dir / RUN_FILE}: holds no list of the run's overrides; resume it with them given")
 
     def key(override: str) -> str:
         return override.split("=", 1)[0].lstrip("+~")
 
     given = {key(a) for a in argv if "=" in a}
-    return [o for o in overrides if key(o) not in given] + argv
+    # one run, whatever the original launched (an Optuna trial's overrides select a sweeper); Hydra's record of
+    # the resuming command goes beside the run's own .hydra files, which stay as they were
+    hydra = ["hydra.mode=RUN", "hydra.output_subdir=.hydra/resume"]
+    return [o for o in overrides if key(o) not in given] + argv + hydra
 
 
 if __name__ == "__main__":

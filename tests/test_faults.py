@@ -10,8 +10,8 @@ import json
 import logging
 import os
 import re
+import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -28,7 +28,8 @@ from terrain.datamodules import features as F
 from terrain.datamodules.features import FeatureConfig, cache_entry, load_split_features
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import SceneFormatError, iter_frames, read_scene_info, video_source
-from terrain.io import OWNER_FILE, atomic_directory, atomic_write_json, remove_stale_temporaries
+from terrain.io import (OWNER_FILE, _identity, atomic_directory, atomic_write_json, discard_directory,
+                        remove_stale_temporaries)
 
 CFG = FeatureConfig(crop_size=None)
 
@@ -53,8 +54,10 @@ def test_scene_name_never_chooses_where_the_cache_is_written(tmp_path, name):
     load(root, cache=cache)
     entry = cache_entry(read_scene_info(root), "train", CFG, cache)
     assert entry.parent == cache and entry.is_dir()
+    # where the old code wrote: cache_dir / name, i.e. beside data/, in /tmp, or beside the scene
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]
-    assert not Path("/tmp/terrain_escaped").exists() and not (tmp_path.parent / "escaped").exists()
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["cache", "s"]
+    assert not list(Path("/tmp").glob("terrain_escaped*")) and not list(tmp_path.parent.glob("escaped*"))
 
 
 def test_written_files_follow_the_umask(tmp_path):
@@ -75,6 +78,18 @@ def test_written_files_follow_the_umask(tmp_path):
 
 
 # ------------------------------------------------------------------------------------ silently wrong before
+
+
+@pytest.mark.parametrize("names", [
+    ["frame_9.png", "frame_10.png", "frame_11.png"],
+    ["1614028376.25.png", "1614028376.5.png", "1614028377.05.png"],  # timestamps with a decimal part
+])
+def test_natural_order_of_frame_names(tmp_path, names):
+    from terrain.datamodules.scene import frame_files
+
+    for name in reversed(names):
+        cv2.imwrite(str(tmp_path / name), np.zeros((8, 8, 3), np.uint8))
+    assert [p.name for p in frame_files(tmp_path)] == names
 
 
 def test_frames_are_sorted_by_number_not_as_text(tmp_path):
@@ -199,6 +214,10 @@ def test_predict_warns_when_frames_differ_in_size_from_training(tmp_path, caplog
         items = list(CameraFrames(root / "test" / "frames", None, prep, progress=False))
     assert len(items) == 4 and items[0]["image"].shape == (3, 64, 64)
     assert caplog.text.count("frames are 200x160 but the classifier was trained on 160x160 frames") == 1
+    # the largest centred square of a frame of the same aspect ratio shows the same view: no warning
+    square = ImagePreprocessing(None, 64, (0.5,) * 3, (0.2,) * 3, source_size=(100, 100))
+    assert square.field_of_view_warning(np.zeros((160, 160, 3), np.uint8)) is None
+    assert square.field_of_view_warning(np.zeros((160, 200, 3), np.uint8)) is not None
 
 
 def test_predict_advice_for_a_small_video_names_no_training_key(tmp_path):
@@ -236,41 +255,87 @@ def test_a_damaged_cache_entry_is_discarded_and_extracted_again(tmp_path, damage
 def test_leftovers_of_a_killed_extraction_are_removed_but_not_a_live_one(tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    for name, pid in ((".GHC-train-abc.dead", dead.pid), (".GHC-train-abc.live", os.getpid())):
+    ident = _identity()
+    hour_ago = time.time() - 3600
+    for name, pid, when in ((".GHC-train-abc.partial-dead", dead.pid, hour_ago),
+                            (".GHC-train-abc.partial-live", os.getpid(), hour_ago),
+                            (".GHC-train-abc.partial-just-killed", dead.pid, time.time())):
         (tmp_path / name).mkdir()
-        (tmp_path / name / OWNER_FILE).write_text(json.dumps({"host": socket.gethostname(), "pid": pid}))
-    old_foreign = tmp_path / ".GHC-test-abc.foreign"
-    old_foreign.mkdir()
-    (old_foreign / OWNER_FILE).write_text(json.dumps({"host": "elsewhere", "pid": 1}))
-    os.utime(old_foreign, (time.time() - 3 * 86400,) * 2)
+        (tmp_path / name / OWNER_FILE).write_text(json.dumps({**ident, "pid": pid}))
+        os.utime(tmp_path / name, (when, when))
+    foreign = tmp_path / ".GHC-test-abc.partial-foreign"  # another machine's: judged by age only
+    other_tool = tmp_path / ".com.google.Chrome.abc"  # not ours, however old
+    for folder in (foreign, other_tool):
+        folder.mkdir()
+        (folder / OWNER_FILE).write_text(json.dumps({"host": "elsewhere", "pid": 1}))
+        os.utime(folder, (time.time() - 3 * 86400,) * 2)
     removed = remove_stale_temporaries(tmp_path)
-    assert sorted(p.name for p in removed) == [".GHC-test-abc.foreign", ".GHC-train-abc.dead"]
-    assert (tmp_path / ".GHC-train-abc.live").is_dir()
+    assert sorted(p.name for p in removed) == [".GHC-test-abc.partial-foreign", ".GHC-train-abc.partial-dead"]
+    assert all((tmp_path / n).is_dir() for n in (".GHC-train-abc.partial-live", ".GHC-train-abc.partial-just-killed",
+                                                 ".com.google.Chrome.abc"))
+
+
+def test_a_damaged_entry_is_moved_away_before_it_is_deleted(tmp_path, monkeypatch):
+    """A run reading the entry keeps its files; a writer renaming a fresh copy into place finds the name free."""
+    entry = tmp_path / "e"
+    entry.mkdir()
+    (entry / "mfcc.npy").write_bytes(b"x")
+    seen = []
+    real_rmtree = shutil.rmtree
+    monkeypatch.setattr(shutil, "rmtree", lambda p, **kw: seen.append((Path(p).name, entry.exists())) or
+                        real_rmtree(p, **kw))
+    assert discard_directory(entry) and not entry.exists()
+    assert len(seen) == 1 and seen[0][0].startswith(".e.partial-discard-") and seen[0][1] is False
+
+
+def test_an_unreadable_entry_is_left_alone_and_features_come_from_memory(tmp_path, monkeypatch, caplog):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    cache = tmp_path / "cache"
+    fresh = load(root, cache=cache).mfcc.copy()
+    entries = sorted(cache.iterdir())
+
+    def io_error(entry):
+        raise F.CacheReadError(f"{entry}: [Errno 5] Input/output error")
+
+    monkeypatch.setattr(F, "verify_entry", io_error)
+    with caplog.at_level(logging.WARNING):
+        got = load(root, cache=cache)
+    assert "Input/output error); extracting s/train in memory, the entry is left as it is" in caplog.text
+    assert sorted(cache.iterdir()) == entries
+    np.testing.assert_array_equal(got.mfcc, fresh)
 
 
 def test_report_counts_only_finished_runs(tmp_path):
     from terrain.report import collect
     from terrain.runs import write_run
 
-    for name, status in (("done", "done"), ("failed", "failed"), ("killed", "running")):
+    for name, status in (("done", "done"), ("failed", "failed"), ("killed", "running"), ("garbled", None)):
         run = tmp_path / name
         (run / ".hydra").mkdir(parents=True)
         (run / "metrics.json").write_text(json.dumps({"experiment": "ours", "scene": "GHC", "seed": 0,
                                                       "cluster": {"nmi": 50.0}}))
-        write_run(run, {"status": status})
+        if status:
+            write_run(run, {"status": status})
+        else:
+            (run / "run.json").write_bytes(b"\xff not json")
     runs, unfinished = collect(tmp_path)
     assert [r.name for r, _ in runs] == ["done"]
-    assert sorted(p.name for p in unfinished) == ["failed", "killed"]
+    assert sorted(p.name for p in unfinished) == ["failed", "garbled", "killed"]
 
 
-def test_a_fresh_run_in_a_reused_directory_drops_the_old_metrics(tmp_path):
+def test_a_fresh_run_in_a_reused_directory_drops_what_the_old_one_left(tmp_path):
+    """Its metrics.json would be counted, its checkpoints resumed from."""
     from terrain.train import start_run
 
     cfg = make_cfg(tmp_path, tmp_path / "data", "debug=fast")
-    (tmp_path / "run").mkdir()
-    (tmp_path / "run" / "metrics.json").write_text("{}")
+    (tmp_path / "run" / "checkpoints").mkdir(parents=True)
+    left = [tmp_path / "run" / "metrics.json"] + [tmp_path / "run" / "checkpoints" / n for n in
+                                                   ("representation.ckpt", "classifier.ckpt", "pseudo_labels.npz",
+                                                    ".classifier.ckpt.partial")]
+    for path in left:
+        path.write_text("{}")
     record = start_run(cfg, tmp_path / "run")
-    assert record["status"] == "running" and not (tmp_path / "run" / "metrics.json").exists()
+    assert record["status"] == "running" and not any(p.exists() for p in left)
 
 
 # ------------------------------------------------------------------------------------ bare tracebacks before
@@ -368,24 +433,51 @@ def test_a_run_killed_mid_stage_resumes_to_the_same_pseudo_labels(tmp_path, data
     assert record["status"] == "running" and record["stages"] == {}, "not killed during the representation stage"
     assert not (killed / "metrics.json").exists()
 
+    # a refused resume (changed seed) changes nothing of the run's own record
+    overrides = (killed / ".hydra" / "overrides.yaml").read_text()
+    refused = _run([sys.executable, "-m", "terrain.train", f"resume={killed}", "seed=3"])
+    assert refused.returncode != 0 and "the configuration differs from the run's own (seed: 0 -> 3)" in refused.stderr
+    assert (killed / ".hydra" / "overrides.yaml").read_text() == overrides
+
     resumed = _run([sys.executable, "-m", "terrain.train", f"resume={killed}"])
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "representation: continuing from" in resumed.stderr + resumed.stdout
     assert read_csv(killed / "pseudo_labels.csv") == read_csv(whole / "pseudo_labels.csv")
     a, b = (json.loads((d / "metrics.json").read_text()) for d in (whole, killed))
-    assert a["cluster"] == b["cluster"] and a["test"]["accuracy"] == b["test"]["accuracy"]
+    assert a["cluster"] == b["cluster"] and a["test"] == {**b["test"], "frames_per_s": a["test"]["frames_per_s"]}
+    assert_same_weights(whole, killed, "classifier")
     assert b["resumed"] and json.loads((killed / "run.json").read_text())["status"] == "done"
 
-    # killed after stage 1: the resumed run takes the saved pseudo labels and trains only the classifier
-    (killed / "metrics.json").unlink()
-    (killed / "checkpoints" / "classifier.ckpt").unlink()
-    write = {**json.loads((killed / "run.json").read_text()), "status": "running"}
-    (killed / "run.json").write_text(json.dumps(write))
+    def pretend_killed(after_stage1: bool, *remove: str) -> None:
+        (killed / "metrics.json").unlink()
+        for name in remove:
+            (killed / "checkpoints" / name).unlink()
+        record = {**json.loads((killed / "run.json").read_text()), "status": "running"}
+        if not after_stage1:
+            record["stages"] = {}
+        (killed / "run.json").write_text(json.dumps(record))
+
+    # killed while clustering, after the last representation epoch: the labels are computed again
+    pretend_killed(False, "pseudo_labels.npz", "classifier.ckpt")
+    again = _run([sys.executable, "-m", "terrain.train", f"resume={killed}"])
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert read_csv(killed / "pseudo_labels.csv") == read_csv(whole / "pseudo_labels.csv")
+    assert_same_weights(whole, killed, "classifier")
+
+    # killed after stage 1: the saved pseudo labels are taken; only the classifier trains
+    pretend_killed(True, "classifier.ckpt")
     again = _run([sys.executable, "-m", "terrain.train", f"resume={killed}"])
     assert again.returncode == 0, again.stderr[-3000:]
     assert "representation: finished before" in again.stderr + again.stdout
-    c = json.loads((killed / "metrics.json").read_text())
-    assert c["cluster"] == a["cluster"] and c["test"]["accuracy"] == a["test"]["accuracy"]
+    assert json.loads((killed / "metrics.json").read_text())["cluster"] == a["cluster"]
+    assert_same_weights(whole, killed, "classifier")
+
+
+def assert_same_weights(run_a: Path, run_b: Path, stage: str) -> None:
+    import torch
+
+    sa, sb = (torch.load(r / "checkpoints" / f"{stage}.ckpt", weights_only=True)["state_dict"] for r in (run_a, run_b))
+    assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa), f"{stage} weights differ"
 
 
 def test_resume_refuses_a_finished_run_and_a_changed_config(tmp_path):
@@ -405,14 +497,16 @@ def test_resume_refuses_a_finished_run_and_a_changed_config(tmp_path):
         start_run(same, tmp_path / "run")
 
 
-def test_resume_of_a_directory_that_is_no_run(tmp_path):
+def test_resume_takes_the_runs_overrides_from_run_json(tmp_path):
+    from terrain.runs import write_run
     from terrain.train import with_run_overrides
 
-    with pytest.raises(SystemExit, match=r"\.hydra/overrides.yaml missing; give the directory of a terrain.train run"):
+    with pytest.raises(SystemExit, match=r"run.json missing or unreadable; give the directory of a terrain.train run"):
         with_run_overrides([f"resume={tmp_path}"])
-    (tmp_path / ".hydra").mkdir()
-    (tmp_path / ".hydra" / "overrides.yaml").write_text("- scene=SH\n- seed=2\n")
-    assert with_run_overrides([f"resume={tmp_path}", "seed=5"]) == ["scene=SH", f"resume={tmp_path}", "seed=5"]
+    write_run(tmp_path, {"status": "running", "overrides": ["scene=SH", "seed=2", "hparams_search=nmi_optuna"]})
+    assert with_run_overrides([f"resume={tmp_path}", "seed=5"]) == [
+        "scene=SH", "hparams_search=nmi_optuna", f"resume={tmp_path}", "seed=5", "hydra.mode=RUN",
+        "hydra.output_subdir=.hydra/resume"]
 
 
 # ---------------------------------------------------------------------------------------------------------- UX

@@ -25,7 +25,6 @@ import hashlib
 import json
 import math
 import re
-import shutil
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -48,7 +47,7 @@ from terrain.datamodules.scene import (
     read_labels,
     video_source,
 )
-from terrain.io import atomic_directory, remove_stale_temporaries
+from terrain.io import atomic_directory, discard_directory, remove_stale_temporaries
 from terrain.log import RankedLogger
 
 log = RankedLogger(__name__)
@@ -280,20 +279,33 @@ def _array_record(path: Path) -> dict:
             "sha256": _sha256(path)}
 
 
+class CacheReadError(OSError):
+    """Reading a cache entry failed for a reason that says nothing about its content (I/O error, too many open
+    files, a stale NFS handle): the entry is left alone."""
+
+
 def verify_entry(entry: Path) -> str | None:
     """None when every array of a cache entry has the shape, dtype, size and digest its meta.json recorded;
-    otherwise what is wrong."""
+    otherwise what is wrong with its content. Raises CacheReadError when it cannot be read at all."""
     try:
         meta = json.loads((entry / "meta.json").read_text())
         records = meta["arrays"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError):
         return "meta.json is unreadable or has no array digests (written by an older terrain?)"
+    except FileNotFoundError:
+        return "meta.json is missing"
+    except OSError as err:
+        raise CacheReadError(f"{entry / 'meta.json'}: {err}") from err
     for name in CACHED_ARRAYS:
         path = entry / f"{name}.npy"
         try:
             found = _array_record(path)
-        except (OSError, ValueError) as err:
+        except FileNotFoundError:
+            return f"{path.name} is missing"
+        except ValueError as err:  # numpy: a header or length that does not fit the file
             return f"{path.name} is unreadable ({err})"
+        except OSError as err:
+            raise CacheReadError(f"{path}: {err}") from err
         expected = records.get(name) if isinstance(records, dict) else None
         if found != expected:
             what = [k for k in ("shape", "dtype", "bytes", "sha256") if not expected or found[k] != expected.get(k)]
@@ -320,14 +332,18 @@ def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path,
     replaced) is discarded with a warning and extracted again. Writing is atomic: a killed run leaves only a
     hidden temporary folder, removed by the next run once its writer is gone.
     """
-    if (entry / "meta.json").is_file():
-        problem = verify_entry(entry)
+    if entry.exists():
+        try:
+            problem = verify_entry(entry)
+        except CacheReadError as err:
+            log.warning("cannot read cache entry (%s); extracting %s/%s in memory, the entry is left as it is",
+                        err, scene.name, split)
+            return False
         if problem is None:
             log.info("reusing cached features %s", entry)
             return True
         log.warning("%s: %s; discarding this cache entry and extracting again", entry, problem)
-        shutil.rmtree(entry, ignore_errors=True)
-        if entry.exists():
+        if not discard_directory(entry):  # renamed away first: a run reading it keeps its open files
             log.warning("%s: cannot remove the damaged entry; extracting in memory", entry)
             return False
     if not writable(entry.parent):

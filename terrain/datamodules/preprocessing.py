@@ -55,6 +55,9 @@ class ImagePreprocessing:
         h, w = frame.shape[:2]
         if self.source_size is None or (w, h) == tuple(self.source_size):
             return None
+        tw, th = self.source_size
+        if self.crop_size is None and abs(w * th - h * tw) <= 0.01 * w * th:
+            return None  # the largest centred square of the same aspect: the same view, only rescaled
         crop = f"the {self.crop_size}-pixel centre crop" if self.crop_size else "the largest centred square"
         return (f"{source or 'input'}: frames are {w}x{h} but the classifier was trained on "
                 f"{self.source_size[0]}x{self.source_size[1]} frames; {crop} covers another field of view, so "

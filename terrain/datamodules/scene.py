@@ -103,8 +103,10 @@ def video_source(split_dir: Path) -> Path:
 
 
 def _natural_key(name: str) -> tuple:
-    """``frame_10`` after ``frame_9``: digit runs compare as numbers."""
-    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name))
+    """``frame_10`` after ``frame_9``, ``1614028376.25`` before ``1614028376.5``: numbers (with a decimal part,
+    as timestamp exporters write them) compare as numbers, the text between them as text."""
+    parts = re.split(r"(\d+(?:\.\d+)?)", name)
+    return tuple((1, float(p)) if i % 2 else (0, p) for i, p in enumerate(parts))
 
 
 def frame_files(folder: Path) -> list[Path]:
@@ -195,7 +197,7 @@ def read_audio(path: Path) -> tuple[np.ndarray, int]:
         raise SceneFormatError(f"{path}: the audio is all zeros (was the microphone connected?)")
     mono = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
     # cancelling channels leave at most rounding noise: 60 dB below the channels themselves
-    if data.shape[1] > 1 and np.sqrt(np.mean(mono.astype(np.float64) ** 2)) < 1e-3 * np.sqrt(np.mean(data.astype(np.float64) ** 2)):
+    if data.shape[1] > 1 and np.linalg.norm(mono) < 1e-3 * np.linalg.norm(data) / np.sqrt(data.shape[1]):
         raise SceneFormatError(f"{path}: the {data.shape[1]} channels cancel to silence when mixed to mono "
                                "(one channel in anti-phase?); keep the microphone's channel only")
     if np.ptp(mono) == 0:
