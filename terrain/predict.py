@@ -51,6 +51,9 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
         return source, fps
     if any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
         return path, None
+    drives = sorted(d.name for d in path.iterdir() if d.is_dir() and any((d / n).exists() for n in VIDEO_NAMES + ("frames",)))
+    if drives:
+        raise SceneFormatError(f"{path}: holds drive folders ({', '.join(drives)}); give one drive's folder or video")
     return video_source(path), None  # raises: names what is missing
 
 

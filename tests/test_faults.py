@@ -52,7 +52,8 @@ def test_scene_name_never_chooses_where_the_cache_is_written(tmp_path, name):
     set_scene_yaml(root, name=name)
     cache = tmp_path / "data" / "cache"
     load(root, cache=cache)
-    entry = cache_entry(read_scene_info(root), "train", CFG, cache)
+    scene = read_scene_info(root)
+    entry = cache_entry(scene, scene.split_dir("train"), CFG, cache)
     assert entry.parent == cache and entry.is_dir()
     # where the old code wrote: cache_dir / name, i.e. beside data/, in /tmp, or beside the scene
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]

@@ -97,7 +97,7 @@ def test_cache_is_reused_and_keyed_by_content_and_parameters(tmp_path, monkeypat
     def boom(*args, **kwargs):
         raise AssertionError("features were recomputed although inputs did not change")
 
-    monkeypatch.setattr(F, "extract_split", boom)
+    monkeypatch.setattr(F, "extract_recording", boom)
     again = load_split_features(scene, "train", cfg, cache)
     np.testing.assert_array_equal(first.mfcc, again.mfcc)
     np.testing.assert_array_equal(first.images, again.images)

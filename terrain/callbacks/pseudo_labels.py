@@ -100,7 +100,7 @@ class PseudoLabels:
 
 
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
-            n_classes: int, lag_ceiling_nmi: float | None = None) -> PseudoLabels:
+            n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None) -> PseudoLabels:
     """Fit the clusterer (and the baselines that have their feature keys) and score everything against ``truth``.
 
     Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
@@ -112,14 +112,15 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
              type(clusterer).__name__)
     start = time.perf_counter()
-    model = for_scene(clusterer, n_classes).fit(features)
+    model = for_scene(clusterer, n_classes).fit(features, recording_ids=recording_ids)
     log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
              f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
     baseline_labels, skipped = {}, []
     for name, baseline in baselines.items():
         if set(baseline.feature_keys) <= set(features):
             start = time.perf_counter()
-            baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(features), dtype=np.int64)
+            baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(
+                features, recording_ids=recording_ids), dtype=np.int64)
             log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
         else:
             skipped.append(name)
@@ -156,7 +157,7 @@ class PseudoLabelCallback(L.Callback):
     feature keys the representation lacks are listed in ``skipped_baselines``. A clusterer configured with
     ``n_clusters=None`` gets the scene's class count. ``every_n_epochs`` > 0 also clusters during training, only
     to log ``cluster/nmi`` as the encoders learn. Writes ``pseudo_labels.csv`` (frame, pseudo_label, audio_label,
-    label) atomically into ``output_dir``.
+    label, recording) atomically into ``output_dir``.
     """
 
     def __init__(self, clusterer: Any, baselines: Mapping[str, Any] | None = None,
@@ -189,7 +190,7 @@ class PseudoLabelCallback(L.Callback):
             start = time.perf_counter()
             ceiling = (dm.scene.lag_ceiling_nmi or {}).get("train")
             result = cluster(encode_split(pl_module, dm, "train"), self.clusterer, self.baselines if final else {},
-                             dm.labels("train"), dm.num_classes, ceiling)
+                             dm.labels("train"), dm.num_classes, ceiling, dm.splits["train"].recording_ids)
             result.seconds = time.perf_counter() - start
         result = trainer.strategy.broadcast(result, src=0)
         if trainer.logger is not None:
@@ -203,10 +204,11 @@ class PseudoLabelCallback(L.Callback):
         truth = dm.labels("train")
         buf = io.StringIO()
         w = csv.writer(buf)
-        w.writerow(["frame", "pseudo_label", "audio_label", "label"])
+        w.writerow(["frame", "pseudo_label", "audio_label", "label", "recording"])
+        train = dm.splits["train"]
         for i, k in enumerate(result.labels):
             w.writerow([i, int(k), "" if result.audio_labels is None else int(result.audio_labels[i]),
-                        "" if truth is None else dm.classes[truth[i]]])
+                        "" if truth is None else dm.classes[truth[i]], train.recordings[train.recording_ids[i]]])
         with atomic_path(self.output_dir / "pseudo_labels.csv") as tmp:
             tmp.write_text(buf.getvalue())
 

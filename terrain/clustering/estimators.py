@@ -23,7 +23,7 @@ from terrain.clustering.agglomerative import LINKAGES, agglomerate
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
-from terrain.clustering.sequences import merge_short_sequences, sequence_ids, sequence_means
+from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
 LATENT_KEYS = ("audio", "visual")
 PROPOSALS = ("audio", "audio_visual")  # latents that propose sequences (eq. 1)
@@ -208,10 +208,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             return "auto"
         return self.components_per_cluster * self.n_clusters
 
-    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FeatureSwitchingClustering":
+    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "FeatureSwitchingClustering":
+        """``recording_ids`` (n_frames,): the drive of each frame, when a split holds several; sequences and the
+        lag shift then stay within each drive."""
         self._validate()
         za, zv = _features(X, self.feature_keys)
         _check_enough_frames(self.n_clusters, len(za))
+        blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
             za, zv = standardise(za), standardise(zv)
         self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
@@ -219,12 +222,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
             lag = estimate_lag(za, zv, min(self.max_lag_frames, len(za) // 2 - 1), k, self.random_state)
             self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
-        za = shift_earlier(za, self.lag_frames_)
+        za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(zv)])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                      self.max_clusters, self.n_init)
-        smoothed = merge_short_sequences(self.audio_labels_, self.min_sequence_frames)
-        self.sequence_ids_ = sequence_ids(smoothed)
+        smoothed = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
+                                   for b in blocks])
+        self.sequence_ids_ = sequence_ids(smoothed, recording_ids)
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
         counts = np.bincount(self.sequence_ids_)
         # Reference set: every sequence, or the max_sequences longest (eq. 3 is an S x S matrix: memory bound).
@@ -291,7 +295,8 @@ class FrameClustering(ClusterMixin, BaseEstimator):
         self.max_clusters = max_clusters
         self.random_state = random_state
 
-    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "FrameClustering":
+    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "FrameClustering":
+        """``recording_ids`` is accepted for a uniform interface and ignored: frames are clustered one by one."""
         if self.method not in self.METHODS:
             raise ValueError(f"method must be one of {self.METHODS}, got {self.method!r}")
         if not self.feature_keys or set(self.feature_keys) - set(LATENT_KEYS):
@@ -333,7 +338,7 @@ class PosteriorArgmax(ClusterMixin, BaseEstimator):
     def feature_keys(self) -> tuple[str, ...]:
         return (self.key,)
 
-    def fit(self, X: Mapping[str, np.ndarray], y=None) -> "PosteriorArgmax":
+    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "PosteriorArgmax":
         (posterior,) = _features(X, self.feature_keys)
         self.labels_ = _dense(posterior.argmax(1))
         self.n_clusters_ = int(self.labels_.max()) + 1

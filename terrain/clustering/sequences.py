@@ -7,14 +7,36 @@ import numpy as np
 from terrain.clustering._validation import as_features, as_labels
 
 
-def sequence_ids(frame_labels) -> np.ndarray:
-    """Sequence index of every frame: a new sequence starts wherever the label changes (eq. 1).
+def sequence_ids(frame_labels, recording_ids=None) -> np.ndarray:
+    """Sequence index of every frame: a new sequence starts wherever the label changes (eq. 1), and where a new
+    recording (drive) starts: no sequence runs across two drives.
 
     >>> sequence_ids([2, 2, 0, 0, 0, 2]).tolist()
     [0, 0, 1, 1, 1, 2]
+    >>> sequence_ids([2, 2, 2, 2], recording_ids=[0, 0, 1, 1]).tolist()
+    [0, 0, 1, 1]
     """
     labels = as_labels(frame_labels, "frame_labels")
-    return np.concatenate([[0], np.cumsum(labels[1:] != labels[:-1])]).astype(np.int64)
+    change = labels[1:] != labels[:-1]
+    if recording_ids is not None:
+        recordings = as_labels(recording_ids, "recording_ids")
+        if len(recordings) != len(labels):
+            raise ValueError(f"recording_ids has {len(recordings)} entries for {len(labels)} frames")
+        change |= recordings[1:] != recordings[:-1]
+    return np.concatenate([[0], np.cumsum(change)]).astype(np.int64)
+
+
+def recording_blocks(recording_ids, n_frames: int) -> list[slice]:
+    """The frames of each recording as contiguous slices (one slice when ``recording_ids`` is None).
+
+    >>> recording_blocks([0, 0, 1], 3)
+    [slice(0, 2, None), slice(2, 3, None)]
+    """
+    if recording_ids is None:
+        return [slice(0, n_frames)]
+    ids = as_labels(recording_ids, "recording_ids")
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    return [slice(int(a), int(b)) for a, b in zip(starts, np.r_[starts[1:], len(ids)])]
 
 
 def sequence_bounds(frame_labels) -> np.ndarray:

@@ -29,9 +29,9 @@ import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached,
-                                          load_split_features, read_cached)
+                                          join_recordings, read_cached, recording_features)
 from terrain.datamodules.preprocessing import ImagePreprocessing
-from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info
+from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info, split_recordings
 from terrain.io import remove_stale_temporaries
 from terrain.log import RankedLogger
 
@@ -140,16 +140,19 @@ class TerrainDataModule(L.LightningDataModule):
                                  self.scene_cfg.get("path"))
 
     def _prepare(self) -> None:
-        """Read scene.yaml, hash each split's files once and fill the cache; a no-op the second time."""
+        """Read scene.yaml, hash each recording's files once and fill the cache; a no-op the second time."""
         if self._entries is not None:
             return
         self.scene = read_scene_info(self._scene_dir())
-        entries = {}
-        if self.cache_dir is not None:
-            for split in ("train", "test"):
-                entry = cache_entry(self.scene, split, self.feature_cfg, self.cache_dir)
-                if ensure_cached(self.scene, split, self.feature_cfg, entry, self.progress):
-                    entries[split] = entry  # else (read-only cache) setup extracts it in memory
+        entries: dict[Path, Path | None] = {}  # recording -> its cache entry (None: extracted in memory)
+        for split in ("train", "test"):
+            for recording in split_recordings(self.scene, split):
+                entry = None
+                if self.cache_dir is not None:
+                    entry = cache_entry(self.scene, recording, self.feature_cfg, self.cache_dir)
+                    if not ensure_cached(self.scene, recording, self.feature_cfg, entry, self.progress):
+                        entry = None  # read-only cache: setup extracts it in memory
+                entries[recording] = entry
         self._entries = entries
 
     def prepare_data(self) -> None:
@@ -161,10 +164,12 @@ class TerrainDataModule(L.LightningDataModule):
             return
         self._prepare()
         for split in ("train", "test"):
-            if split in self._entries:
-                self.splits[split] = read_cached(self.scene, split, self._entries[split])
-            else:  # no cache directory: extracted in memory
-                self.splits[split] = load_split_features(self.scene, split, self.feature_cfg, None, self.progress)
+            parts = []
+            for recording in split_recordings(self.scene, split):
+                entry = self._entries[recording]
+                parts.append(read_cached(self.scene, recording, entry) if entry is not None else
+                             recording_features(self.scene, recording, self.feature_cfg, None, self.progress))
+            self.splits[split] = join_recordings(self.scene.split_dir(split), parts)
         train = self.splits["train"]
         self.mfcc_mean = train.mfcc.mean(axis=0)
         self.mfcc_std = train.mfcc.std(axis=0) + 1e-6

@@ -42,6 +42,7 @@ from terrain.datamodules.scene import (
     audio_path,
     check_audio_covers_video,
     frame_files,
+    split_recordings,
     iter_frames,
     read_audio,
     read_labels,
@@ -204,10 +205,47 @@ class SplitFeatures:
     images: np.ndarray  # (N, S, S, 3) uint8, RGB
     labels: np.ndarray | None  # (N,) int64 class indices, None when the split has no labels.csv
     frame_size: tuple[int, int] | None = None  # (width, height) of the source frames
+    recording_ids: np.ndarray | None = None  # (N,) int64: which recording (drive) each frame comes from
+    recordings: tuple[str, ...] = ()  # the recordings' folder names, by id
 
     @property
     def n_frames(self) -> int:
         return len(self.mfcc)
+
+
+class FrameStack:
+    """The frames of several recordings as one read-only array (N, S, S, 3): an int, a slice or an int array reads
+    from each recording's (memory-mapped) array; nothing is copied up front, so hours of drives stay on disk."""
+
+    def __init__(self, parts: list):
+        self.parts = parts
+        self.offsets = np.cumsum([0] + [len(p) for p in parts])
+        self.shape = (int(self.offsets[-1]),) + tuple(parts[0].shape[1:])
+        self.dtype = parts[0].dtype
+        self.ndim = len(self.shape)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key):
+        if isinstance(key, (int, np.integer)):
+            i = int(key) + (len(self) if key < 0 else 0)
+            if not 0 <= i < len(self):
+                raise IndexError(f"frame {key} out of range for {len(self)} frames")
+            r = int(np.searchsorted(self.offsets, i, side="right")) - 1
+            return self.parts[r][i - self.offsets[r]]
+        index = np.arange(len(self))[key] if isinstance(key, slice) else np.asarray(key, dtype=np.int64)
+        index = np.where(index < 0, index + len(self), index)
+        out = np.empty((len(index),) + self.shape[1:], dtype=self.dtype)
+        which = np.searchsorted(self.offsets, index, side="right") - 1
+        for r in np.unique(which):
+            mask = which == r
+            out[mask] = self.parts[r][index[mask] - self.offsets[r]]
+        return out
+
+    def __array__(self, dtype=None, copy=None):
+        out = np.concatenate([np.asarray(p) for p in self.parts])
+        return out if dtype is None else out.astype(dtype)
 
 
 def _sha256(path: Path) -> str:
@@ -223,33 +261,25 @@ def _hash_files(paths: Iterable[Path]) -> list[list]:
     return [[path.name, path.stat().st_size, _sha256(path)] for path in paths]
 
 
-def cache_key(scene: SceneInfo, split: str, cfg: FeatureConfig) -> str:
-    split_dir = existing_split_dir(scene, split)
-    source = video_source(split_dir)
+def cache_key(scene: SceneInfo, recording: Path, cfg: FeatureConfig) -> str:
+    """Hash of one recording's video and audio files, the frame rate and every feature parameter."""
+    source = video_source(recording)
     files = frame_files(source) if source.is_dir() else [source]
     payload = {
         "version": FEATURE_VERSION,
         "fps": scene.fps,
         "config": {k: v for k, v in asdict(cfg).items() if k != "chunk_frames"},
         "video": _hash_files(files),
-        "audio": _hash_files([audio_path(split_dir)]),
+        "audio": _hash_files([audio_path(recording)]),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def existing_split_dir(scene: SceneInfo, split: str) -> Path:
-    split_dir = scene.split_dir(split)
-    if not split_dir.is_dir():
-        raise SceneFormatError(f"{split_dir}: split directory missing (expected {scene.root}/{{train,test}}/)")
-    return split_dir
-
-
-def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig,
-                  progress: bool = False) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """Decode and validate one split: (mfcc, images, frame size). No caching."""
-    split_dir = existing_split_dir(scene, split)
-    source = video_source(split_dir)
-    wav = audio_path(split_dir)
+def extract_recording(scene: SceneInfo, recording: Path, cfg: FeatureConfig,
+                      progress: bool = False) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Decode and validate one recording (a split, or one drive of it): (mfcc, images, frame size). No caching."""
+    source = video_source(recording)
+    wav = audio_path(recording)
     audio, rate = read_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
     check_audio_rate(wav, rate, cfg)
     images, frame_size = read_images(source, scene.fps, cfg, progress)
@@ -262,12 +292,16 @@ def extract_split(scene: SceneInfo, split: str, cfg: FeatureConfig,
     return mfcc, images, frame_size
 
 
-def cache_entry(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path) -> Path:
-    """The cache directory of one split's features: a safe slug of the scene name plus the split's content hash,
-    always directly inside ``cache_dir`` whatever scene.yaml's name says (every input file is read once here; call
-    it once per run and keep the path)."""
-    slug = re.sub(r"[^A-Za-z0-9_-]+", "_", scene.name).strip("_")[:40] or "scene"
-    return Path(cache_dir) / f"{slug}-{split}-{cache_key(scene, split, cfg)[:20]}"
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_")[:40]
+
+
+def cache_entry(scene: SceneInfo, recording: Path, cfg: FeatureConfig, cache_dir: str | Path) -> Path:
+    """The cache directory of one recording's features: safe slugs of the scene's and the recording's names plus
+    its content hash, always directly inside ``cache_dir`` whatever scene.yaml or a folder name says (every input
+    file is read once here; call it once per run and keep the path)."""
+    where = "-".join(_slug(part) for part in recording.relative_to(scene.root).parts)
+    return Path(cache_dir) / f"{_slug(scene.name) or 'scene'}-{where}-{cache_key(scene, recording, cfg)[:20]}"
 
 
 CACHED_ARRAYS = ("mfcc", "images")
@@ -324,8 +358,8 @@ def writable(directory: Path) -> bool:
         return False
 
 
-def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path, progress: bool = False) -> bool:
-    """Make ``entry`` hold the split's verified features; False when the cache cannot be written (read-only
+def ensure_cached(scene: SceneInfo, recording: Path, cfg: FeatureConfig, entry: Path, progress: bool = False) -> bool:
+    """Make ``entry`` hold the recording's verified features; False when the cache cannot be written (read-only
     directory: the caller extracts in memory).
 
     An existing entry is verified against the digests in its meta.json; a damaged one (zeroed, truncated,
@@ -336,8 +370,8 @@ def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path,
         try:
             problem = verify_entry(entry)
         except CacheReadError as err:
-            log.warning("cannot read cache entry (%s); extracting %s/%s in memory, the entry is left as it is",
-                        err, scene.name, split)
+            log.warning("cannot read cache entry (%s); extracting %s in memory, the entry is left as it is",
+                        err, _name(scene, recording))
             return False
         if problem is None:
             log.info("reusing cached features %s", entry)
@@ -347,45 +381,77 @@ def ensure_cached(scene: SceneInfo, split: str, cfg: FeatureConfig, entry: Path,
             log.warning("%s: cannot remove the damaged entry; extracting in memory", entry)
             return False
     if not writable(entry.parent):
-        log.warning("%s: the cache directory is not writable; extracting %s/%s in memory (nothing is cached: "
-                    "set paths.cache_dir to a writable folder to reuse features)", entry.parent, scene.name, split)
+        log.warning("%s: the cache directory is not writable; extracting %s in memory (nothing is cached: "
+                    "set paths.cache_dir to a writable folder to reuse features)", entry.parent, _name(scene, recording))
         return False
     for stale in remove_stale_temporaries(entry.parent):
         log.info("removed %s, left unfinished by a killed run", stale)
-    mfcc, images, frame_size = extract_split(scene, split, cfg, progress)
+    mfcc, images, frame_size = extract_recording(scene, recording, cfg, progress)
     with atomic_directory(entry) as tmp:
         np.save(tmp / "mfcc.npy", mfcc)
         np.save(tmp / "images.npy", images)
         arrays = {name: _array_record(tmp / f"{name}.npy") for name in CACHED_ARRAYS}
         (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg), "arrays": arrays,
                                                   "frame_size": list(frame_size)}))
-    log.info("cached features of %s/%s in %s", scene.name, split, entry)
+    log.info("cached features of %s in %s", _name(scene, recording), entry)
     return True
 
 
-def read_split(scene: SceneInfo, split: str, mfcc: np.ndarray, images: np.ndarray,
-               frame_size: tuple[int, int] | None) -> SplitFeatures:
-    """Features plus the split's labels.csv, when it has one."""
-    labels_file = scene.split_dir(split) / "labels.csv"
+def _name(scene: SceneInfo, recording: Path) -> str:
+    return "/".join((scene.name,) + recording.relative_to(scene.root).parts)
+
+
+def read_recording(scene: SceneInfo, recording: Path, mfcc: np.ndarray, images: np.ndarray,
+                   frame_size: tuple[int, int] | None) -> SplitFeatures:
+    """One recording's features plus its labels.csv, when it has one."""
+    labels_file = recording / "labels.csv"
     labels = read_labels(labels_file, scene.classes, len(mfcc)) if labels_file.exists() else None
     return SplitFeatures(mfcc=mfcc, images=images, labels=labels,
-                         frame_size=None if frame_size is None else tuple(frame_size))
+                         frame_size=None if frame_size is None else tuple(frame_size),
+                         recording_ids=np.zeros(len(mfcc), dtype=np.int64), recordings=(recording.name,))
 
 
-def read_cached(scene: SceneInfo, split: str, entry: Path) -> SplitFeatures:
+def read_cached(scene: SceneInfo, recording: Path, entry: Path) -> SplitFeatures:
     """A cache entry's features (images memory-mapped)."""
     meta = json.loads((entry / "meta.json").read_text())
-    return read_split(scene, split, np.load(entry / "mfcc.npy"), np.load(entry / "images.npy", mmap_mode="r"),
-                      meta.get("frame_size"))
+    return read_recording(scene, recording, np.load(entry / "mfcc.npy"),
+                          np.load(entry / "images.npy", mmap_mode="r"), meta.get("frame_size"))
+
+
+def join_recordings(split_dir: Path, parts: list[SplitFeatures]) -> SplitFeatures:
+    """The drives of one split as one split: frames in drive order, ``recording_ids`` telling them apart."""
+    if len(parts) == 1:
+        return parts[0]
+    sizes = {p.frame_size for p in parts}
+    if len(sizes) > 1:  # a fixed-pixel crop would cover another part of the view in some drives
+        raise SceneFormatError(f"{split_dir}: its drives have frames of different sizes "
+                               f"({', '.join(f'{p.recordings[0]} {p.frame_size[0]}x{p.frame_size[1]}' for p in parts)}); "
+                               "record every drive of a scene with the same camera settings")
+    labelled = [p.labels is not None for p in parts]
+    if any(labelled) and not all(labelled):
+        missing = [p.recordings[0] for p in parts if p.labels is None]
+        raise SceneFormatError(f"{split_dir}: drives {missing} have no labels.csv while the others have one; "
+                               "label every drive of a split or none")
+    return SplitFeatures(
+        mfcc=np.concatenate([p.mfcc for p in parts]), images=FrameStack([p.images for p in parts]),
+        labels=np.concatenate([p.labels for p in parts]) if all(labelled) else None, frame_size=parts[0].frame_size,
+        recording_ids=np.concatenate([np.full(p.n_frames, i, dtype=np.int64) for i, p in enumerate(parts)]),
+        recordings=tuple(p.recordings[0] for p in parts))
+
+
+def recording_features(scene: SceneInfo, recording: Path, cfg: FeatureConfig, cache_dir: str | Path | None,
+                       progress: bool = False) -> SplitFeatures:
+    """One recording's features, from the cache when its files and the parameters are unchanged
+    (``cache_dir=None``, or a cache that cannot be written: extracted in memory)."""
+    if cache_dir is not None:
+        entry = cache_entry(scene, recording, cfg, cache_dir)
+        if ensure_cached(scene, recording, cfg, entry, progress):
+            return read_cached(scene, recording, entry)
+    return read_recording(scene, recording, *extract_recording(scene, recording, cfg, progress))
 
 
 def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path | None,
                         progress: bool = False) -> SplitFeatures:
-    """Features of one split, from the cache when the inputs and parameters are unchanged (``cache_dir=None``:
-    extracted in memory)."""
-    if cache_dir is None:
-        return read_split(scene, split, *extract_split(scene, split, cfg, progress))
-    entry = cache_entry(scene, split, cfg, cache_dir)
-    if not ensure_cached(scene, split, cfg, entry, progress):
-        return read_split(scene, split, *extract_split(scene, split, cfg, progress))
-    return read_cached(scene, split, entry)
+    """Features of one split: its recording, or its drives joined in name order (docs/DATASET.md)."""
+    return join_recordings(scene.split_dir(split), [recording_features(scene, r, cfg, cache_dir, progress)
+                                                    for r in split_recordings(scene, split)])

@@ -1,8 +1,8 @@
 """The recorded-scene format (docs/DATASET.md): reading, validating and writing one scene.
 
     <data_root>/<scene>/scene.yaml        name, fps, classes
-    <data_root>/<scene>/<split>/          train | test
-        video.mp4 (any container OpenCV reads)  or  frames/ (images sorted by file name)
+    <data_root>/<scene>/<split>/          train | test: one recording, or drive folders <split>/<drive>/ each
+        video.mp4 (any container OpenCV reads)  or  frames/ (images in natural name order)
         audio.wav (WAV/FLAC, any rate, any channel count; sample 0 is the time of frame 0)
         labels.csv (header ``frame,label``; optional for training, required for evaluation)
 
@@ -79,6 +79,38 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
     ceiling = synthetic.get("lag_ceiling_nmi")
     return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir,
                      lag_ceiling_nmi=dict(ceiling) if isinstance(ceiling, dict) else None)
+
+
+# ------------------------------------------------------------------------------------------------ recordings
+
+
+def split_recordings(scene: SceneInfo, split: str) -> list[Path]:
+    """The recordings of a split: the split directory itself when it holds a video and audio, or else its drive
+    folders (``<split>/<drive>/`` with their own video, audio and labels.csv), in natural name order.
+
+    A scene recorded in several sessions keeps one drive per session: features are cached per drive and
+    sequences never run across two drives.
+    """
+    split_dir = scene.split_dir(split)
+    if not split_dir.is_dir():
+        raise SceneFormatError(f"{split_dir}: split directory missing (expected {scene.root}/{{train,test}}/)")
+    own = [n for n in VIDEO_NAMES + ("frames",) + AUDIO_NAMES + ("labels.csv",) if (split_dir / n).exists()]
+    drives = [d for d in split_dir.iterdir() if d.is_dir() and d.name != "frames" and not d.name.startswith(".")]
+    if own or not drives:
+        if own and any((d / n).exists() for d in drives for n in VIDEO_NAMES + ("frames",) + AUDIO_NAMES):
+            raise SceneFormatError(f"{split_dir}: holds a recording ({', '.join(own)}) and drive folders "
+                                   f"({', '.join(sorted(d.name for d in drives))}); a split is one or the other")
+        return [split_dir]  # one recording (what is missing in it is reported when it is read)
+    for drive in drives:
+        if not any((drive / n).exists() for n in VIDEO_NAMES + ("frames",)):
+            raise SceneFormatError(f"{drive}: a drive folder needs a video ({', '.join(VIDEO_NAMES)} or frames/), "
+                                   f"an audio file ({', '.join(AUDIO_NAMES)}) and, to be scored, labels.csv")
+    keyed = sorted(((_natural_key(d.name), d) for d in drives), key=lambda kd: (kd[0], kd[1].name))
+    for (k1, d1), (k2, d2) in zip(keyed, keyed[1:]):
+        if k1 == k2:
+            raise SceneFormatError(f"{split_dir}: drives {d1.name} and {d2.name} have no order; name them so that "
+                                   "each number occurs once")
+    return [d for _, d in keyed]
 
 
 # --------------------------------------------------------------------------------------------------- frames

@@ -1,0 +1,128 @@
+"""A scene recorded in several drives: one split of several recordings (docs/DATASET.md, "Several drives")."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import make_cfg, read_csv
+from terrain.clustering import FeatureSwitchingClustering
+from terrain.datamodules.features import FeatureConfig, FrameStack, load_split_features
+from terrain.datamodules.scene import SceneFormatError, read_scene_info, split_recordings, write_scene_info, write_split
+
+CFG = FeatureConfig(crop_size=None)
+
+
+def make_drives(root: Path, drives=(("d1", 40, ("A", "B")), ("d2", 50, ("B", "A"))), rate: int = 22050) -> Path:
+    """Two drives per split; in each the terrain changes half-way (d1: A then B, d2: B then A)."""
+    rng = np.random.default_rng(0)
+    root.mkdir(parents=True, exist_ok=True)
+    write_scene_info(root, root.name, 30.0, ("A", "B"))
+    for split in ("train", "test"):
+        for name, n, order in drives:
+            labels = [order[0]] * (n // 2) + [order[1]] * (n - n // 2)
+            level = {"A": 0.05, "B": 0.3}
+            audio = np.concatenate([level[c] * rng.standard_normal(rate // 30) for c in labels] +
+                                   [0.1 * rng.standard_normal(rate // 10)]).astype(np.float32)
+            frames = [np.full((160, 160, 3), 60 if c == "A" else 180, np.uint8) for c in labels]
+            write_split(root / split / name, frames, audio[:, None], rate, 30.0, labels=labels, as_frames_folder=True)
+    return root
+
+
+def test_a_split_of_drives_is_one_split_with_drive_ids(tmp_path):
+    root = make_drives(tmp_path / "scene")
+    scene = read_scene_info(root)
+    assert [p.name for p in split_recordings(scene, "train")] == ["d1", "d2"]
+    cache = tmp_path / "cache"
+    feats = load_split_features(scene, "train", CFG, cache)
+    assert feats.n_frames == 90 and isinstance(feats.images, FrameStack) and feats.images.shape == (90, 128, 128, 3)
+    assert feats.recordings == ("d1", "d2") and (feats.recording_ids == np.repeat([0, 1], [40, 50])).all()
+    assert feats.labels.tolist() == [0] * 20 + [1] * 20 + [1] * 25 + [0] * 25
+    # each drive is extracted and cached on its own, and reads back the same as on its own
+    assert sorted(re.sub(r"-[0-9a-f]{20}$", "", p.name) for p in cache.iterdir()) == ["scene-train-d1", "scene-train-d2"]
+    alone = load_split_features(read_scene_info(root), "train", CFG, None)
+    np.testing.assert_array_equal(alone.mfcc, feats.mfcc)
+    # the stacked frames index as one array: ints, slices, index arrays
+    whole = np.asarray(feats.images)
+    assert whole.shape == (90, 128, 128, 3)
+    np.testing.assert_array_equal(feats.images[41], whole[41])
+    np.testing.assert_array_equal(feats.images[35:45], whole[35:45])
+    np.testing.assert_array_equal(feats.images[[0, 39, 40, 89]], whole[[0, 39, 40, 89]])
+
+
+def test_drives_are_named_in_natural_order(tmp_path):
+    root = make_drives(tmp_path / "scene", drives=(("drive_10", 30, ("A", "B")), ("drive_9", 30, ("B", "A"))))
+    assert [p.name for p in split_recordings(read_scene_info(root), "train")] == ["drive_9", "drive_10"]
+
+
+def test_no_sequence_runs_across_two_drives():
+    """The same audio on both sides of a drive boundary: without recording_ids one sequence, with them two."""
+    rng = np.random.default_rng(0)
+    audio = np.r_[np.zeros((30, 2)), np.full((30, 2), 5.0), np.full((30, 2), 5.0)] + 0.01 * rng.standard_normal((90, 2))
+    X = {"audio": audio, "visual": rng.standard_normal((90, 2))}
+    drives = np.repeat([0, 1], [45, 45])
+    joined = FeatureSwitchingClustering(n_clusters=2, n_sequence_components=2).fit(X)
+    apart = FeatureSwitchingClustering(n_clusters=2, n_sequence_components=2).fit(X, recording_ids=drives)
+    assert joined.n_sequences_ == 2 and apart.n_sequences_ == 3
+    assert (apart.sequence_ids_[:45] < apart.sequence_ids_[45]).all()
+    assert len(set(apart.sequence_ids_[:45]) & set(apart.sequence_ids_[45:])) == 0
+
+
+def test_the_lag_shift_stays_within_each_drive():
+    """Audio frame t + lag pairs with camera frame t: at a drive's end it must not take the next drive's audio."""
+    audio = np.r_[np.zeros((20, 1)), np.full((20, 1), 9.0)]
+    X = {"audio": np.hstack([audio, audio]), "visual": np.zeros((40, 2))}
+    model = FeatureSwitchingClustering(n_clusters=2, n_sequence_components=2, lag_frames=5)
+    model.fit(X, recording_ids=np.repeat([0, 1], 20))
+    assert len(set(model.audio_labels_[:20])) == 1  # without the per-drive shift, frames 15-19 would hear drive 2
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("no_audio", r"train/d2: missing audio \(expected one of audio.wav, audio.flac\)"),
+    ("no_video", r"train/d2: a drive folder needs a video"),
+    ("mixed", r"train: holds a recording \(video.mp4\) and drive folders \(d1, d2\)"),
+    ("labels_in_one", r"train: drives \['d2'\] have no labels.csv while the others have one"),
+])
+def test_a_malformed_drive_is_named(tmp_path, damage, message):
+    root = make_drives(tmp_path / "scene")
+    d2 = root / "train" / "d2"
+    if damage == "no_audio":
+        (d2 / "audio.wav").unlink()
+    elif damage == "no_video":
+        for f in (d2 / "frames").iterdir():
+            f.unlink()
+        (d2 / "frames").rmdir()
+    elif damage == "mixed":
+        (root / "train" / "video.mp4").write_bytes(b"")
+    else:
+        (d2 / "labels.csv").unlink()
+    with pytest.raises(SceneFormatError, match=message):
+        load_split_features(read_scene_info(root), "train", CFG, None)
+
+
+def test_predict_asks_for_one_drive(tmp_path):
+    from terrain.predict import frame_source
+
+    root = make_drives(tmp_path / "scene")
+    with pytest.raises(SceneFormatError, match=r"test: holds drive folders \(d1, d2\); give one drive's folder"):
+        frame_source(root / "test")
+    assert frame_source(root / "test" / "d1")[0] == root / "test" / "d1" / "frames"
+
+
+@pytest.mark.slow
+def test_a_two_drive_scene_runs_end_to_end(tmp_path):
+    from terrain.train import train
+
+    make_drives(tmp_path / "data" / "drives", drives=(("d1", 120, ("A", "B")), ("d2", 150, ("B", "A"))))
+    cfg = make_cfg(tmp_path, tmp_path / "data", "debug=fast", "scene=recorded", "scene.name=drives", "threads=1",
+                   "data.features.crop_size=null")
+    train(cfg)
+    rows = read_csv(tmp_path / "run" / "pseudo_labels.csv")
+    assert len(rows) == 270 and [r["recording"] for r in rows] == ["d1"] * 120 + ["d2"] * 150
+    import json
+
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["n_train_frames"] == 270 and metrics["n_test_frames"] == 270 and "accuracy" in metrics["test"]
