@@ -30,7 +30,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import soundfile as sf
 import torch
 import yaml
 

@@ -75,7 +75,7 @@ def test_ours_end_to_end_writes_metrics(ours_run):
     assert (run / "checkpoints" / "classifier.ckpt").is_file() and (run / "checkpoints" / "representation.ckpt").is_file()
     assert list((run / "tensorboard" / "representation").glob("events.*"))
     assert list((run / "tensorboard" / "classifier").glob("events.*"))
-    assert len(rows) == metrics["n_train_frames"] == 240 and set(rows[0]) == {"frame", "pseudo_label", "audio_label", "label"}
+    assert len(rows) == metrics["n_train_frames"] == 240 and set(rows[0]) == {"frame", "pseudo_label", "audio_label", "label", "recording"}
 
 
 @pytest.mark.slow
