@@ -6,7 +6,8 @@ Latents are simulated like a drive's: terrain stretches of 4-20 s at 30 fps over
 latents per frame = the class's mean + a slow drift + per-frame noise strong enough that the sequence EM
 over-segments (the sizes of real runs' latents, not their values: the cost depends on the frame and sequence
 counts). Each (method, size) is fitted in its own subprocess so that its peak RSS is its own; the table gives wall
-seconds of ``fit`` and the child's peak RSS (interpreter and imports included, ~150 MB).
+seconds of ``fit`` and the child's peak RSS (interpreter and imports included, ~150 MB). ``--methods stage``
+times what the pipeline's clustering stage runs after encoding: ``ours`` plus every baseline of conf/train.yaml.
 """
 
 from __future__ import annotations
@@ -48,14 +49,27 @@ def child(method: str, n_frames: int) -> None:
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
-    spec = METHODS[method]
-    cfg = OmegaConf.load(spec) if isinstance(spec, str) else OmegaConf.create(spec)
-    cfg.n_clusters, cfg.random_state = 4, 0
-    model = instantiate(cfg, _convert_="all")
     X = simulate(n_frames)
-    start = time.perf_counter()
-    model.fit(X)
-    seconds = time.perf_counter() - start
+    if method == "stage":  # what the pipeline runs: ours, then every baseline of conf/train.yaml on the same latents
+        from terrain.callbacks import cluster
+
+        train = OmegaConf.load("conf/train.yaml")
+        train.seed = 0
+        clusterer = instantiate(OmegaConf.merge(OmegaConf.load(METHODS["ours"]), {"random_state": 0}), _convert_="all")
+        baselines = {k: instantiate(v, _convert_="all") for k, v in train.baselines.items()}
+        start = time.perf_counter()
+        result = cluster(X, clusterer, baselines, None, 4)
+        seconds = time.perf_counter() - start
+        model = type("Stage", (), {"n_sequences_": result.metrics.get("n_sequences", 0),
+                                   "n_clusters_": result.n_clusters})
+    else:
+        spec = METHODS[method]
+        cfg = OmegaConf.load(spec) if isinstance(spec, str) else OmegaConf.create(spec)
+        cfg.n_clusters, cfg.random_state = 4, 0
+        model = instantiate(cfg, _convert_="all")
+        start = time.perf_counter()
+        model.fit(X)
+        seconds = time.perf_counter() - start
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"method": method, "frames": n_frames, "seconds": seconds, "peak_rss_mb": peak_mb,
                       "n_sequences": int(getattr(model, "n_sequences_", 0)), "n_clusters": int(model.n_clusters_)}))
@@ -64,7 +78,8 @@ def child(method: str, n_frames: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
-    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(METHODS),
+                    help=f"of {list(METHODS)} and 'stage' (ours plus every baseline of conf/train.yaml)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
