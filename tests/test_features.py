@@ -112,3 +112,26 @@ def test_cache_is_reused_and_keyed_by_content_and_parameters(tmp_path, monkeypat
     sf.write(str(wav), data * 0.5, sr, subtype="PCM_16")
     load_split_features(scene, "train", cfg, cache)
     assert len(list(cache.iterdir())) == 3
+
+
+@pytest.mark.parametrize("rate, feature_rate", [(22050, 22050), (300, None)], ids=["22k", "300Hz_rate_kept"])
+def test_values_are_torchaudios_mfcc_of_each_centred_window(rate, feature_rate):
+    """The hand-written pipeline (one rfft per frame, |X|^2 as re^2 + im^2) gives what torchaudio's MFCC transform
+    gives for the same n_fft-long frame: a wrong window centre, power, filter bank or DCT would not."""
+    cfg = FeatureConfig(sample_rate=feature_rate)
+    audio = (0.1 * np.random.default_rng(0).standard_normal(rate * 4)).astype(np.float32)
+    out = mfcc_per_frame(audio, rate, 60, 30.0, cfg)
+    signal = torchaudio.functional.preemphasis(torch.from_numpy(audio)[None], coeff=cfg.preemphasis)[0].numpy()
+    win = int(round(cfg.window_s * rate))
+    padded = np.pad(signal, (win // 2, win), mode="reflect")
+    transform = torchaudio.transforms.MFCC(
+        sample_rate=rate, n_mfcc=26, dct_type=2, norm="ortho", log_mels=True,
+        melkwargs=dict(n_fft=cfg.n_fft, win_length=win, hop_length=cfg.n_fft, center=False, n_mels=26,
+                       window_fn=torch.hann_window, power=2.0, mel_scale="htk"))
+    for i in (0, 17, 59):
+        c = int(round(i * rate / 30.0))
+        frame = torch.zeros(cfg.n_fft)
+        start = (cfg.n_fft - win) // 2
+        frame[start:start + win] = torch.from_numpy(padded[c:c + win])
+        expected = transform(frame[None])[0, :, 0].numpy()
+        np.testing.assert_allclose(out[i], expected, atol=1e-4, rtol=1e-5)

@@ -159,26 +159,34 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
     left = win // 2
     right = max(win - left, int(centres[-1]) + (win - left) - (signal.numel() - 1))
     padded = torch.from_numpy(np.pad(signal.numpy(), (left, right), mode="reflect"))
-    transform = torchaudio.transforms.MFCC(
-        sample_rate=sr,
-        n_mfcc=cfg.n_mfcc,
-        dct_type=2,
-        norm="ortho",
-        log_mels=True,
-        melkwargs=dict(n_fft=cfg.n_fft, win_length=win, hop_length=cfg.n_fft, center=False, n_mels=cfg.n_mels,
-                       f_min=cfg.f_min, f_max=cfg.f_max, window_fn=torch.hann_window, power=2.0, mel_scale="htk"),
-    )
-    # torch.stft centres a window shorter than n_fft inside the frame: put the samples where the window is.
+    # What torchaudio's MFCC transform computes for one n_fft-long frame (center=False), done directly: its stft
+    # centres the win-long window inside the frame and zero-pads around it; |rfft|^2, HTK mel filters, log(+1e-6),
+    # orthonormal DCT-II. Written out, the frame and spectrum buffers are allocated once, frames are filled by
+    # slice copies (not a gathered index tensor) and |X|^2 is re^2 + im^2, summed into the filters in one
+    # matmul: 2.7x faster (bench/mfcc_speed.py), the values the transform's to float32 rounding
+    # (tests/test_features.py).
+    f_max = cfg.f_max if cfg.f_max is not None else float(sr // 2)
+    mel_filters = torchaudio.functional.melscale_fbanks(cfg.n_fft // 2 + 1, cfg.f_min, f_max, cfg.n_mels, sr,
+                                                        norm=None, mel_scale="htk")
+    mel_filters2 = mel_filters.repeat_interleave(2, dim=0)
+    dct = torchaudio.functional.create_dct(cfg.n_mfcc, cfg.n_mels, norm="ortho")
+    window = torch.hann_window(win)
     offset = (cfg.n_fft - win) // 2
-    taps = torch.arange(win)
+    buffer = torch.zeros(min(cfg.chunk_frames, n_frames), cfg.n_fft)
+    spectrum = torch.empty(len(buffer), cfg.n_fft // 2 + 1, dtype=torch.complex64)
+    frames = buffer[:, offset:offset + win]
     out = np.empty((n_frames, cfg.n_mfcc), dtype=np.float32)
     chunks = range(0, n_frames, cfg.chunk_frames)
     with torch.no_grad():
         for start in tqdm(chunks, desc="MFCC", unit="chunk", disable=not progress):
-            idx = torch.from_numpy(centres[start:start + cfg.chunk_frames])
-            frames = torch.zeros(len(idx), cfg.n_fft)
-            frames[:, offset:offset + win] = padded[idx[:, None] + taps[None, :]]  # padded index c+left-left
-            out[start:start + len(idx)] = transform(frames)[..., 0].numpy()
+            idx = centres[start:start + cfg.chunk_frames]
+            for j, c in enumerate(idx):  # padded index c + left - left: the window centred on the frame's time
+                frames[j] = padded[c:c + win]
+            frames[:len(idx)] *= window
+            spec = torch.fft.rfft(buffer[:len(idx)], out=spectrum[:len(idx)])
+            # |X|^2 @ filters as (re^2, im^2 interleaved) @ (each filter row twice): one pass, no square root
+            squares = torch.view_as_real(spec).square_().reshape(len(idx), -1)
+            out[start:start + len(idx)] = (torch.log(squares @ mel_filters2 + 1e-6) @ dct).numpy()
     return out
 
 
