@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-import cv2
 import hydra
 import lightning as L
 import numpy as np
@@ -23,8 +22,8 @@ from torch.utils.data import DataLoader, IterableDataset
 from tqdm.auto import tqdm
 
 from terrain.datamodules.preprocessing import ImagePreprocessing
-from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, frame_files, iter_frames,
-                                       read_scene_info, video_source)
+from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, estimate_frame_count,
+                                       iter_frames, read_scene_info, video_source)
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
 from terrain.models import TerrainClassifier
@@ -57,18 +56,6 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
     return video_source(path), None  # raises: names what is missing
 
 
-def count_frames(source: Path) -> int | None:
-    """Frames to expect (exact for a folder; the container's estimate for a video): for the progress bar only."""
-    if source.is_dir():
-        return len(frame_files(source))
-    cap = cv2.VideoCapture(str(source))
-    try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    finally:
-        cap.release()
-    return n if n > 0 else None
-
-
 class CameraFrames(IterableDataset):
     """Frames of a video or frames folder, decoded lazily and prepared as in training: {"image", "index"}.
 
@@ -80,7 +67,7 @@ class CameraFrames(IterableDataset):
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
         frames = iter_frames(self.source, self.fps)
-        bar = tqdm(frames, total=count_frames(self.source) if self.progress else None, desc=f"predict {self.source.name}",
+        bar = tqdm(frames, total=estimate_frame_count(self.source) if self.progress else None, desc=f"predict {self.source.name}",
                    unit="fr", disable=not self.progress)
         for i, frame in enumerate(bar):
             if i == 0 and (warning := self.preprocessing.field_of_view_warning(frame, self.source)):

@@ -181,8 +181,10 @@ class TerrainDataModule(L.LightningDataModule):
                            for s, f in self.splits.items()}
         n = train.n_frames
         self._n_val = int(round(n * self.val_fraction))
-        log.info("scene %s: %d train frames (%d fit, %d val), %d test frames, classes %s", self.scene.name, n,
-                 n - self._n_val, self._n_val, self.splits["test"].n_frames, list(self.scene.classes))
+        drives = {s: len(f.recordings) for s, f in self.splits.items() if len(f.recordings) > 1}
+        log.info("scene %s: %d train frames (%d fit, %d val), %d test frames, classes %s%s", self.scene.name, n,
+                 n - self._n_val, self._n_val, self.splits["test"].n_frames, list(self.scene.classes),
+                 "".join(f", {k} in {v} drives" for k, v in drives.items()))
 
     def stride(self, stage: str) -> int:
         if isinstance(self.frame_stride, int):

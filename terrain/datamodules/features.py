@@ -41,6 +41,7 @@ from terrain.datamodules.scene import (
     SceneInfo,
     audio_path,
     check_audio_covers_video,
+    estimate_frame_count,
     frame_files,
     split_recordings,
     iter_frames,
@@ -194,15 +195,27 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
 
 
 def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, tuple[int, int]]:
-    """Centre crops of every frame, and the frames' (width, height)."""
-    crops, size = [], None
-    for frame in tqdm(iter_frames(source, fps), desc=f"frames {source.parent.name}", unit="fr", disable=not progress):
+    """Centre crops of every frame, and the frames' (width, height).
+
+    The crops go straight into one array sized by the expected frame count (a video container's count can be
+    off: frames beyond it are collected apart and joined once), not into a list stacked at the end, which would
+    need twice the memory of the crops.
+    """
+    total = estimate_frame_count(source)
+    shape = (cfg.image_size, cfg.image_size, 3)
+    crops = np.empty(((total or 0),) + shape, dtype=np.uint8)
+    extra, n, size = [], 0, None
+    for frame in tqdm(iter_frames(source, fps), total=total, desc=f"frames {source.parent.name}", unit="fr",
+                      disable=not progress):
         size = size or (frame.shape[1], frame.shape[0])
-        crops.append(crop_resize(frame, cfg.crop_size, cfg.image_size, source))
-    return np.stack(crops), size
-
-
-# ---------------------------------------------------------------------------------------------------- cache
+        crop = crop_resize(frame, cfg.crop_size, cfg.image_size, source)
+        if n < len(crops):
+            crops[n] = crop
+        else:
+            extra.append(crop)
+        n += 1
+    crops = crops[:n] if not extra else np.concatenate([crops, np.stack(extra)])
+    return crops, size
 
 
 @dataclass

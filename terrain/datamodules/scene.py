@@ -157,6 +157,18 @@ def frame_files(folder: Path) -> list[Path]:
     return [p for _, p in keyed]
 
 
+def estimate_frame_count(source: Path) -> int | None:
+    """Frames to expect (exact for a folder; the container's estimate for a video): for progress bars only."""
+    if source.is_dir():
+        return len(frame_files(source))
+    cap = cv2.VideoCapture(str(source))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    return n if n > 0 else None
+
+
 def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
     """Yield RGB uint8 frames (H, W, 3) from a video file or a frames/ folder, in time order.
 
