@@ -126,3 +126,20 @@ def test_a_two_drive_scene_runs_end_to_end(tmp_path):
 
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["n_train_frames"] == 270 and metrics["n_test_frames"] == 270 and "accuracy" in metrics["test"]
+
+
+def test_drives_with_frames_of_different_sizes_are_refused(tmp_path):
+    import cv2
+
+    root = make_drives(tmp_path / "scene")
+    for path in (root / "train" / "d2" / "frames").iterdir():
+        cv2.imwrite(str(path), np.zeros((120, 200, 3), np.uint8))
+    with pytest.raises(SceneFormatError, match=r"train: its drives have frames of different sizes \(d1 160x160, "
+                                               r"d2 200x120\)"):
+        load_split_features(read_scene_info(root), "train", CFG, None)
+
+
+def test_drive_names_that_number_one_drive_twice_are_refused(tmp_path):
+    root = make_drives(tmp_path / "scene", drives=(("7", 30, ("A", "B")), ("007", 30, ("B", "A"))))
+    with pytest.raises(SceneFormatError, match=r"train: drives 007 and 7 have no order"):
+        split_recordings(read_scene_info(root), "train")
