@@ -41,7 +41,9 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
     if path.is_file():
         return path, None
     if any((path / name).exists() for name in VIDEO_NAMES + ("frames",)):
-        fps = read_scene_info(path.parent).fps if (path.parent / "scene.yaml").is_file() else None
+        # a split directory (<scene>/test) or one drive of it (<scene>/test/<drive>): scene.yaml gives the fps
+        scene_dir = next((d for d in (path.parent, path.parent.parent) if (d / "scene.yaml").is_file()), None)
+        fps = read_scene_info(scene_dir).fps if scene_dir is not None else None
         source = video_source(path)
         stray = [p.name for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
         if stray:

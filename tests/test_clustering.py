@@ -224,3 +224,38 @@ def test_anchor_frames_keep_an_outlier_sequence_from_taking_a_cluster():
     anchored = FeatureSwitchingClustering(2, n_sequence_components=3, anchor_frames=20).fit(feats)
     assert anchored.labels_[60:65].tolist() == [anchored.labels_[65]] * 5  # the burst (at 30) joined the nearer terrain (at 3)
     assert nmi(truth[np.r_[0:60, 65:245]], anchored.labels_[np.r_[0:60, 65:245]]) == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize("scale", ["none", "median", "rank"])
+def test_distance_scale_reproduces_the_matrix_scaling_with_ties(scale):
+    from scipy.spatial.distance import cdist
+
+    from terrain.clustering.affinity import DistanceScale, pairwise_distances
+
+    X = np.round(np.random.default_rng(0).standard_normal((40, 2)), 1)  # quantised: many tied distances
+    fitted = DistanceScale(scale).fit(X)
+    np.testing.assert_array_equal(fitted.transform(cdist(X, X), same_rows=True), pairwise_distances(X, scale))
+    # rows against the reference set: the matrix's rows, except that the diagonal is not forced to 0
+    off = ~np.eye(40, dtype=bool)[5:9]
+    np.testing.assert_array_equal(fitted.transform(cdist(X[5:9], X))[off], pairwise_distances(X, scale)[5:9][off])
+
+
+def test_eq3_over_a_bounded_set_of_sequences():
+    """More sequences than max_sequences: only the longest enter eq. 3 (the others join their nearest cluster),
+    and the labels are no worse against the truth than unbounded (here they are better: the many short noisy
+    sequences no longer take clusters of their own)."""
+    from terrain.clustering.metrics import nmi
+
+    rng = np.random.default_rng(0)
+    terrain = np.repeat(rng.integers(0, 3, 60), rng.integers(10, 40, 60))
+    X = {"audio": np.eye(3)[terrain] + 0.45 * rng.standard_normal((len(terrain), 3)),
+         "visual": np.eye(3)[terrain] + 0.45 * rng.standard_normal((len(terrain), 3))}
+    for anchor_frames in (0, 3):
+        kw = dict(n_clusters=3, components_per_cluster=3, scale="median", anchor_frames=anchor_frames)
+        full = FeatureSwitchingClustering(**kw).fit(X)
+        capped = FeatureSwitchingClustering(**kw, max_sequences=full.n_sequences_ // 3).fit(X)
+        assert full.n_reference_sequences_ == full.n_sequences_ > 300
+        assert capped.n_reference_sequences_ == full.n_sequences_ // 3 and capped.n_clusters_ == 3
+        assert nmi(terrain, capped.labels_) >= nmi(terrain, full.labels_) - 5
+    auto = FeatureSwitchingClustering(n_clusters="auto", components_per_cluster=3, max_sequences=50).fit(X)
+    assert auto.n_reference_sequences_ == 50 and 2 <= auto.n_clusters_ <= 10

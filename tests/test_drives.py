@@ -143,3 +143,54 @@ def test_drive_names_that_number_one_drive_twice_are_refused(tmp_path):
     root = make_drives(tmp_path / "scene", drives=(("7", 30, ("A", "B")), ("007", 30, ("B", "A"))))
     with pytest.raises(SceneFormatError, match=r"train: drives 007 and 7 have no order"):
         split_recordings(read_scene_info(root), "train")
+
+
+def test_frame_stack_indexes_like_the_joined_array():
+    parts = [np.arange(n * 2, dtype=np.uint8).reshape(n, 2) + 10 * i for i, n in enumerate((3, 1, 4))]
+    stack, whole = FrameStack(parts), np.concatenate(parts)
+    for key in (0, -1, 3, slice(None), slice(1, 7, 2), slice(None, None, -1), [], [-1, 0, 3, 3],
+                np.array([7, 2]), whole[:, 0] > 20):
+        np.testing.assert_array_equal(stack[key], whole[key])
+    for bad in (8, -9, [8], np.zeros((2, 2), int)):
+        with pytest.raises(IndexError):
+            stack[bad]
+
+
+def test_predict_takes_the_fps_of_a_drives_scene():
+    """<scene>/test/<drive>: scene.yaml is two levels up; without it the container rate goes unchecked."""
+    from terrain.predict import frame_source
+
+    import tempfile
+
+    root = make_drives(Path(tempfile.mkdtemp()) / "scene")
+    assert frame_source(root / "test" / "d1") == (root / "test" / "d1" / "frames", 30.0)
+
+
+def test_the_lag_estimate_pairs_frames_within_each_drive():
+    """Two drives whose audio leads the picture by 4 frames: found with frames paired within each drive; the
+    largest lag tried is bounded by the shortest drive (the joined length would pair frames across drives)."""
+    from terrain.clustering.lag import estimate_lag
+
+    rng = np.random.default_rng(0)
+    blocks, audio, visual = [], [], []
+    for start, n in ((0, 200), (200, 160)):
+        terrain = np.repeat(rng.integers(0, 3, n // 20 + 1), 20)[:n]
+        visual.append(np.eye(3)[terrain] + 0.05 * rng.standard_normal((n, 3)))
+        audio.append(np.eye(3)[np.r_[terrain[:4], terrain[:-4]]] + 0.05 * rng.standard_normal((n, 3)))
+        blocks.append(slice(start, start + n))
+    lag = estimate_lag(np.concatenate(audio), np.concatenate(visual), 10, 3, 0, blocks)
+    assert lag.frames == 4
+    with pytest.raises(ValueError, match=r"shortest recording"):
+        estimate_lag(np.concatenate(audio), np.concatenate(visual), 90, 3, 0, blocks)
+
+
+def test_flicker_merging_stays_within_each_drive():
+    rng = np.random.default_rng(0)
+    audio = np.r_[np.zeros((40, 2)), np.full((2, 2), 5.0), np.zeros((40, 2))] + 0.01 * rng.standard_normal((82, 2))
+    X = {"audio": audio, "visual": rng.standard_normal((82, 2))}
+    drives = np.repeat([0, 1], [41, 41])  # the 2-frame blip is split 1 + 1 across the boundary
+    model = FeatureSwitchingClustering(n_clusters=2, n_sequence_components=2, min_sequence_frames=3)
+    model.fit(X, recording_ids=drives)
+    assert len(set(model.sequence_ids_[:41]) & set(model.sequence_ids_[41:])) == 0
+    with pytest.raises(ValueError, match=r"recording_ids has 10 entries for 82 frames"):
+        model.fit(X, recording_ids=np.zeros(10, int))

@@ -112,15 +112,17 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
              type(clusterer).__name__)
     start = time.perf_counter()
-    model = for_scene(clusterer, n_classes).fit(features, recording_ids=recording_ids)
+    # drives only when there are several: a clusterer written for one recording keeps its fit(X, y=None)
+    drives = {"recording_ids": recording_ids} if recording_ids is not None and len(np.unique(recording_ids)) > 1 else {}
+    model = for_scene(clusterer, n_classes).fit(features, **drives)
     log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
              f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
     baseline_labels, skipped = {}, []
     for name, baseline in baselines.items():
         if set(baseline.feature_keys) <= set(features):
             start = time.perf_counter()
-            baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(
-                features, recording_ids=recording_ids), dtype=np.int64)
+            baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(features, **drives),
+                                               dtype=np.int64)
             log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
         else:
             skipped.append(name)

@@ -214,13 +214,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self._validate()
         za, zv = _features(X, self.feature_keys)
         _check_enough_frames(self.n_clusters, len(za))
+        if recording_ids is not None and len(recording_ids) != len(za):
+            raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
             za, zv = standardise(za), standardise(zv)
         self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
         if self.lag_frames == "auto":
             k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
-            lag = estimate_lag(za, zv, min(self.max_lag_frames, len(za) // 2 - 1), k, self.random_state)
+            shortest = min(b.stop - b.start for b in blocks)
+            lag = estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), k, self.random_state, blocks)
             self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(zv)])

@@ -26,15 +26,25 @@ class LagEstimate:
 
 
 def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters: int,
-                 random_state: int = 0) -> LagEstimate:
-    """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring."""
+                 random_state: int = 0, blocks: list[slice] | None = None) -> LagEstimate:
+    """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring.
+
+    ``blocks``: the frames of each recording (drive); frames are paired only within one, and ``max_lag`` must be
+    under half the shortest.
+    """
     audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
-    n = len(audio)
+    blocks = blocks or [slice(0, len(audio))]
+    n = min(b.stop - b.start for b in blocks)
     if not 0 <= max_lag < n // 2:
-        raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}), got {max_lag}")
+        raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got {max_lag}")
     la = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(audio)
     lv = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(visual)
-    curve = np.array([nmi(lv[:n - lag], la[lag:]) for lag in range(max_lag + 1)])
+
+    def agreement(lag: int) -> float:
+        return nmi(np.concatenate([lv[b][:len(lv[b]) - lag] for b in blocks]),
+                   np.concatenate([la[b][lag:] for b in blocks]))
+
+    curve = np.array([agreement(lag) for lag in range(max_lag + 1)])
     best = int(np.argmax(curve))
     return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
 

@@ -144,7 +144,7 @@ class TerrainDataModule(L.LightningDataModule):
         if self._entries is not None:
             return
         self.scene = read_scene_info(self._scene_dir())
-        entries: dict[Path, Path | None] = {}  # recording -> its cache entry (None: extracted in memory)
+        entries: dict[Path, Path | None] = {}  # each recording (split or drive) -> its cache entry, or None: in memory
         for split in ("train", "test"):
             for recording in split_recordings(self.scene, split):
                 entry = None

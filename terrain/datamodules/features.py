@@ -164,7 +164,7 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
     # centres the win-long window inside the frame and zero-pads around it; |rfft|^2, HTK mel filters, log(+1e-6),
     # orthonormal DCT-II. Written out, the frame and spectrum buffers are allocated once, frames are filled by
     # slice copies (not a gathered index tensor) and |X|^2 is re^2 + im^2, summed into the filters in one
-    # matmul: 2.7x faster (bench/mfcc_speed.py), the values the transform's to float32 rounding
+    # matmul: 3.2x faster (bench/mfcc_speed.py), the values the transform's to float32 rounding
     # (tests/test_features.py).
     f_max = cfg.f_max if cfg.f_max is not None else float(sr // 2)
     mel_filters = torchaudio.functional.melscale_fbanks(cfg.n_fft // 2 + 1, cfg.f_min, f_max, cfg.n_mels, sr,
@@ -197,25 +197,24 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
 def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, tuple[int, int]]:
     """Centre crops of every frame, and the frames' (width, height).
 
-    The crops go straight into one array sized by the expected frame count (a video container's count can be
-    off: frames beyond it are collected apart and joined once), not into a list stacked at the end, which would
-    need twice the memory of the crops.
+    The crops go straight into one array sized by the expected frame count (grown by half when a container
+    undercounts), not into a list stacked at the end, which would need twice the memory of the crops.
     """
     total = estimate_frame_count(source)
-    shape = (cfg.image_size, cfg.image_size, 3)
-    crops = np.empty(((total or 0),) + shape, dtype=np.uint8)
-    extra, n, size = [], 0, None
+    # a container's count can be far off (some report duration x fps): trust it only up to ~1 h of frames
+    capacity = total if total and total <= 120_000 else 1024
+    crops = np.empty((capacity, cfg.image_size, cfg.image_size, 3), dtype=np.uint8)
+    n, size = 0, None
     for frame in tqdm(iter_frames(source, fps), total=total, desc=f"frames {source.parent.name}", unit="fr",
                       disable=not progress):
         size = size or (frame.shape[1], frame.shape[0])
-        crop = crop_resize(frame, cfg.crop_size, cfg.image_size, source)
-        if n < len(crops):
-            crops[n] = crop
-        else:
-            extra.append(crop)
+        if n == len(crops):  # more frames than expected: grow by half
+            grown = np.empty((len(crops) + len(crops) // 2 + 1,) + crops.shape[1:], dtype=np.uint8)
+            grown[:n] = crops
+            crops = grown
+        crops[n] = crop_resize(frame, cfg.crop_size, cfg.image_size, source)
         n += 1
-    crops = crops[:n] if not extra else np.concatenate([crops, np.stack(extra)])
-    return crops, size
+    return crops[:n], size
 
 
 @dataclass
@@ -255,8 +254,19 @@ class FrameStack:
                 raise IndexError(f"frame {key} out of range for {len(self)} frames")
             r = int(np.searchsorted(self.offsets, i, side="right")) - 1
             return self.parts[r][i - self.offsets[r]]
-        index = np.arange(len(self))[key] if isinstance(key, slice) else np.asarray(key, dtype=np.int64)
-        index = np.where(index < 0, index + len(self), index)
+        if isinstance(key, slice):
+            index = np.arange(*key.indices(len(self)))
+        else:
+            index = np.asarray(key)
+            if index.dtype == bool:  # a mask over the frames
+                if index.shape != (len(self),):
+                    raise IndexError(f"a boolean mask over {len(self)} frames has shape {index.shape}")
+                index = np.flatnonzero(index)
+            if index.ndim != 1 or (index.size and not np.issubdtype(index.dtype, np.integer)):
+                raise IndexError(f"FrameStack takes an int, a slice, a 1-D int array or a mask, got {key!r:.80}")
+            index = np.where(index < 0, index + len(self), index.astype(np.int64))
+            if index.size and (index.min() < 0 or index.max() >= len(self)):
+                raise IndexError(f"frame index out of range for {len(self)} frames")
         out = np.empty((len(index),) + self.shape[1:], dtype=self.dtype)
         which = np.searchsorted(self.offsets, index, side="right") - 1
         for r in np.unique(which):
