@@ -43,8 +43,9 @@ def test_a_split_of_drives_is_one_split_with_drive_ids(tmp_path):
     assert feats.labels.tolist() == [0] * 20 + [1] * 20 + [1] * 25 + [0] * 25
     # each drive is extracted and cached on its own, and reads back the same as on its own
     assert sorted(re.sub(r"-[0-9a-f]{20}$", "", p.name) for p in cache.iterdir()) == ["scene-train-d1", "scene-train-d2"]
-    alone = load_split_features(read_scene_info(root), "train", CFG, None)
+    alone = load_split_features(read_scene_info(root), "train", CFG, None)  # in memory, not streamed to the cache
     np.testing.assert_array_equal(alone.mfcc, feats.mfcc)
+    np.testing.assert_array_equal(np.asarray(alone.images), np.asarray(feats.images))
     # the stacked frames index as one array: ints, slices, index arrays
     whole = np.asarray(feats.images)
     assert whole.shape == (90, 128, 128, 3)

@@ -194,12 +194,16 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
 # --------------------------------------------------------------------------------------------------- images
 
 
-def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False) -> tuple[np.ndarray, tuple[int, int]]:
+def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = False,
+                into: Path | None = None) -> tuple[np.ndarray, tuple[int, int]]:
     """Centre crops of every frame, and the frames' (width, height).
 
-    The crops go straight into one array sized by the expected frame count (grown by half when a container
-    undercounts), not into a list stacked at the end, which would need twice the memory of the crops.
+    ``into`` (a .npy path): the crops stream to disk and come back memory-mapped, so that hours of frames never sit
+    in memory (what the cache does). Otherwise they go straight into one array sized by the expected frame count
+    (grown by half when a container undercounts), not into a list stacked at the end (twice the memory).
     """
+    if into is not None:
+        return _stream_images(source, fps, cfg, progress, Path(into))
     total = estimate_frame_count(source)
     # a container's count can be far off (some report duration x fps): trust it only up to ~1 h of frames
     capacity = total if total and total <= 120_000 else 1024
@@ -215,6 +219,29 @@ def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = F
         crops[n] = crop_resize(frame, cfg.crop_size, cfg.image_size, source)
         n += 1
     return crops[:n], size
+
+
+def _stream_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool, into: Path):
+    # crops appended to a raw file as they come (the count is known only at the end), then laid out as .npy in
+    # blocks: memory stays at one block whatever the recording's length
+    raw = into.with_suffix(".raw")
+    n, size = 0, None
+    total = estimate_frame_count(source)
+    with raw.open("wb") as f:
+        for frame in tqdm(iter_frames(source, fps), total=total, desc=f"frames {source.parent.name}", unit="fr",
+                          disable=not progress):
+            size = size or (frame.shape[1], frame.shape[0])
+            f.write(crop_resize(frame, cfg.crop_size, cfg.image_size, source).tobytes())
+            n += 1
+    shape = (n, cfg.image_size, cfg.image_size, 3)
+    written = np.memmap(raw, dtype=np.uint8, mode="r", shape=shape)
+    out = np.lib.format.open_memmap(into, mode="w+", dtype=np.uint8, shape=shape)
+    for start in range(0, n, 1024):
+        out[start:start + 1024] = written[start:start + 1024]
+    out.flush()
+    del out, written
+    raw.unlink()
+    return np.load(into, mmap_mode="r"), size
 
 
 @dataclass
@@ -306,14 +333,17 @@ def cache_key(scene: SceneInfo, recording: Path, cfg: FeatureConfig) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def extract_recording(scene: SceneInfo, recording: Path, cfg: FeatureConfig,
-                      progress: bool = False) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """Decode and validate one recording (a split, or one drive of it): (mfcc, images, frame size). No caching."""
+def extract_recording(scene: SceneInfo, recording: Path, cfg: FeatureConfig, progress: bool = False,
+                      images_into: Path | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Decode and validate one recording (a split, or one drive of it): (mfcc, images, frame size).
+
+    ``images_into``: stream the crops into that .npy (memory-mapped result); otherwise they are held in memory.
+    """
     source = video_source(recording)
     wav = audio_path(recording)
     audio, rate = read_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
     check_audio_rate(wav, rate, cfg)
-    images, frame_size = read_images(source, scene.fps, cfg, progress)
+    images, frame_size = read_images(source, scene.fps, cfg, progress, into=images_into)
     check_audio_covers_video(wav, audio.shape[0], rate, len(images), scene.fps, cfg.audio_tolerance_s)
     extra_s = audio.shape[0] / rate - len(images) / scene.fps
     if extra_s > 1.0:
@@ -417,10 +447,10 @@ def ensure_cached(scene: SceneInfo, recording: Path, cfg: FeatureConfig, entry: 
         return False
     for stale in remove_stale_temporaries(entry.parent):
         log.info("removed %s, left unfinished by a killed run", stale)
-    mfcc, images, frame_size = extract_recording(scene, recording, cfg, progress)
-    with atomic_directory(entry) as tmp:
+    with atomic_directory(entry) as tmp:  # a failure or a kill here leaves only the hidden temporary folder
+        mfcc, images, frame_size = extract_recording(scene, recording, cfg, progress, images_into=tmp / "images.npy")
+        del images  # memory-mapped from tmp: released before the folder is renamed
         np.save(tmp / "mfcc.npy", mfcc)
-        np.save(tmp / "images.npy", images)
         arrays = {name: _array_record(tmp / f"{name}.npy") for name in CACHED_ARRAYS}
         (tmp / "meta.json").write_text(json.dumps({"n_frames": len(mfcc), "config": asdict(cfg), "arrays": arrays,
                                                   "frame_size": list(frame_size)}))
