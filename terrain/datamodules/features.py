@@ -25,6 +25,7 @@ import hashlib
 import json
 import math
 import re
+import shutil
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -222,8 +223,8 @@ def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = F
 
 
 def _stream_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool, into: Path):
-    # crops appended to a raw file as they come (the count is known only at the end), then laid out as .npy in
-    # blocks: memory stays at one block whatever the recording's length
+    # crops appended to a raw file as they come (the count is known only at the end), then copied behind a .npy
+    # header: memory stays at one frame and one copy block whatever the recording's length
     raw = into.with_suffix(".raw")
     n, size = 0, None
     total = estimate_frame_count(source)
@@ -234,12 +235,10 @@ def _stream_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool,
             f.write(crop_resize(frame, cfg.crop_size, cfg.image_size, source).tobytes())
             n += 1
     shape = (n, cfg.image_size, cfg.image_size, 3)
-    written = np.memmap(raw, dtype=np.uint8, mode="r", shape=shape)
-    out = np.lib.format.open_memmap(into, mode="w+", dtype=np.uint8, shape=shape)
-    for start in range(0, n, 1024):
-        out[start:start + 1024] = written[start:start + 1024]
-    out.flush()
-    del out, written
+    with into.open("wb") as out, raw.open("rb") as body:  # plain file copies: no mapped pages resident
+        np.lib.format.write_array_header_1_0(out, {"descr": np.lib.format.dtype_to_descr(np.dtype(np.uint8)),
+                                                   "fortran_order": False, "shape": shape})
+        shutil.copyfileobj(body, out, 1 << 24)
     raw.unlink()
     return np.load(into, mmap_mode="r"), size
 
