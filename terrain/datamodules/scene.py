@@ -105,12 +105,8 @@ def split_recordings(scene: SceneInfo, split: str) -> list[Path]:
         if not any((drive / n).exists() for n in VIDEO_NAMES + ("frames",)):
             raise SceneFormatError(f"{drive}: a drive folder needs a video ({', '.join(VIDEO_NAMES)} or frames/), "
                                    f"an audio file ({', '.join(AUDIO_NAMES)}) and, to be scored, labels.csv")
-    keyed = sorted(((_natural_key(d.name), d) for d in drives), key=lambda kd: (kd[0], kd[1].name))
-    for (k1, d1), (k2, d2) in zip(keyed, keyed[1:]):
-        if k1 == k2:
-            raise SceneFormatError(f"{split_dir}: drives {d1.name} and {d2.name} have no order; name them so that "
-                                   "each number occurs once")
-    return [d for _, d in keyed]
+    return _in_natural_order(drives, lambda d: d.name, lambda a, b: SceneFormatError(
+        f"{split_dir}: drives {a.name} and {b.name} have no order; name them so that each number occurs once"))
 
 
 # --------------------------------------------------------------------------------------------------- frames
@@ -149,11 +145,18 @@ def frame_files(folder: Path) -> list[Path]:
     files = [p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")]
     if not files:
         raise SceneFormatError(f"{folder}: frames folder holds no images ({', '.join(IMAGE_SUFFIXES)})")
-    keyed = sorted(((_natural_key(p.stem), p) for p in files), key=lambda kp: (kp[0], kp[1].name))
+    return _in_natural_order(files, lambda p: p.stem, lambda a, b: SceneFormatError(
+        f"{folder}: {a.name} and {b.name} number the same frame; name frames so that each number occurs once "
+        "(e.g. 000000.png, 000001.png, ...)"))
+
+
+def _in_natural_order(paths: list[Path], name_of, clash) -> list[Path]:
+    """``paths`` sorted by the natural key of ``name_of(path)``; two with one key have no order: ``clash(a, b)``
+    is raised."""
+    keyed = sorted(((_natural_key(name_of(p)), p) for p in paths), key=lambda kp: (kp[0], kp[1].name))
     for (k1, p1), (k2, p2) in zip(keyed, keyed[1:]):
         if k1 == k2:
-            raise SceneFormatError(f"{folder}: {p1.name} and {p2.name} number the same frame; name frames so that "
-                                   "each number occurs once (e.g. 000000.png, 000001.png, ...)")
+            raise clash(p1, p2)
     return [p for _, p in keyed]
 
 
