@@ -11,7 +11,7 @@ Each case builds a small bad input (or fault) in a fresh temporary directory, ru
     FAIL      anything else: a bare traceback, a silently wrong result, code that ran, a write outside the data,
               cache and run directories
 
-Prints a Markdown table (one row per case) and exits 1 if any case FAILs. Takes ~10 minutes on 2 cores.
+Prints a Markdown table (one row per case) and exits 1 if any case FAILs. Takes ~7 minutes on 2 cores.
 """
 
 from __future__ import annotations
