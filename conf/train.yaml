@@ -20,12 +20,16 @@ seed: 0
 # Size of the synthetic scenes: tiny | default (the CPU main job) | paper (about 8,000 frames per split, GPUs).
 scene_size: default
 
-# Per-stage training lengths (each stage's frame thinning is data.frame_stride).
+# Per-stage training lengths (each stage's frame thinning is data.frame_stride) and precision: null =
+# trainer.precision; auto = bf16-mixed where the hardware has bf16 and the trainer asks for 32-true (the ResNet's
+# training step 2.6x faster on an AMX CPU with channels_last; docs/BENCHMARKS.md), else trainer.precision.
 stages:
   representation:
     max_epochs: 15
+    precision: null
   classifier:
     max_epochs: 4
+    precision: auto
 
 # Baselines scored on the same latents as the configured clustering, logged as cluster/nmi_<name> (they never
 # become pseudo labels). Those needing feature keys the representation lacks are listed in metrics.json's

@@ -34,13 +34,43 @@ from terrain.runs import RUN_FILE, config_differences, read_run, write_run
 log = RankedLogger(__name__)
 
 
-def make_trainer(cfg: DictConfig, stage: str, callbacks: list[L.Callback]) -> L.Trainer:
+def make_trainer(cfg: DictConfig, stage: str, callbacks: list[L.Callback], fitting: bool = True) -> L.Trainer:
+    """The Trainer of ``stage``'s fit, or (``fitting=False``) of its test loop, which runs in
+    ``trainer.precision`` like ``terrain.predict``: Table III is what the deployed camera classifier computes."""
     loggers = [instantiate(c, version=stage) for c in (cfg.get("logger") or {}).values()]
-    if cfg.save_checkpoints:  # every epoch: what a resumed run continues from; the last one is the stage's result
+    if cfg.save_checkpoints and fitting:  # every epoch: what a resumed run continues from; the last one is the result
         callbacks = [*callbacks, EpochCheckpoint(Path(cfg.paths.output_dir) / "checkpoints" / f"{stage}.ckpt")]
+    precision = stage_precision(cfg.stages[stage].get("precision") if fitting else None, cfg.trainer)
     return instantiate(cfg.trainer, max_epochs=cfg.stages[stage].max_epochs, callbacks=callbacks,
-                       logger=loggers or False, default_root_dir=cfg.paths.output_dir,
+                       logger=loggers or False, default_root_dir=cfg.paths.output_dir, precision=precision,
                        enable_checkpointing=False)  # Lightning's own ModelCheckpoint: EpochCheckpoint does it
+
+
+def stage_precision(requested: str | None, trainer_cfg: DictConfig) -> str:
+    """A stage's Lightning precision: ``null`` = ``trainer.precision``; ``auto`` = ``bf16-mixed`` where the
+    trainer asks for full precision and the hardware computes bf16 natively (CPUs with AVX512-BF16 or AMX, CUDA
+    devices with bf16), else ``trainer.precision``; anything else is passed to Lightning as given."""
+    base = str(trainer_cfg.get("precision", "32-true"))
+    if requested is None:
+        return base
+    if requested != "auto":
+        return str(requested)
+    if base not in ("32-true", "32"):
+        return base  # a precision the trainer config chose on purpose (trainer=gpu: 16-mixed)
+    return "bf16-mixed" if native_bf16(str(trainer_cfg.get("accelerator", "auto"))) else base
+
+
+def native_bf16(accelerator: str) -> bool:
+    """Whether bf16 runs on ``accelerator`` in hardware (emulated bf16 is slower than float32)."""
+    if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()):
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if accelerator != "cpu" and accelerator != "auto":
+        return False
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split()
+    except OSError:  # not Linux: no cheap, reliable test; stay in float32
+        return False
+    return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -196,12 +226,13 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
                              class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
                              preprocessing=dm.preprocessing.to_dict())
-    trainer = fit_stage(cfg, "classifier", classifier, dm, [])
+    fit_stage(cfg, "classifier", classifier, dm, [])
     timings["classifier_s"] = time.perf_counter() - t
 
     # -- test: camera only, the paper's Table III -----------------------------------------------------------
     if dm.labels("test") is not None and result.class_map is not None:
         t = time.perf_counter()
+        trainer = make_trainer(cfg, "classifier", [], fitting=False)
         trainer.test(classifier, datamodule=dm, verbose=False)
         timings["test_s"] = time.perf_counter() - t
         metrics["test"] = {**classifier.test_scores, "frames_per_s": dm.n_frames("test") / timings["test_s"]}

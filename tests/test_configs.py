@@ -36,6 +36,43 @@ def test_gpu_preset_asks_for_a_gpu(tmp_path):
         instantiate(hydra_cfg("trainer=gpu").trainer, logger=False, default_root_dir=tmp_path)
 
 
+@pytest.mark.parametrize("requested, trainer_precision, native, expected", [
+    (None, "32-true", True, "32-true"),          # null: the trainer's
+    ("auto", "32-true", True, "bf16-mixed"),     # auto on bf16 hardware
+    ("auto", "32-true", False, "32-true"),       # auto where bf16 would be emulated (slower than float32)
+    ("auto", "16-mixed", True, "16-mixed"),      # a mixed precision the trainer chose is kept (trainer=gpu)
+    ("bf16-mixed", "32-true", False, "bf16-mixed"),  # a stated precision is Lightning's to check
+])
+def test_stage_precision(monkeypatch, requested, trainer_precision, native, expected):
+    import terrain.train as train_module
+
+    monkeypatch.setattr(train_module, "native_bf16", lambda accelerator: native)
+    trainer_cfg = OmegaConf.create({"precision": trainer_precision, "accelerator": "cpu"})
+    assert train_module.stage_precision(requested, trainer_cfg) == expected
+
+
+def test_classifier_trains_in_bf16_where_native_and_tests_in_the_trainers_precision(monkeypatch, tmp_path):
+    """Only the fit is mixed: the test loop (Table III) computes what terrain.predict computes, in float32."""
+    import terrain.train as train_module
+    from helpers import make_cfg
+
+    monkeypatch.setattr(train_module, "native_bf16", lambda accelerator: True)
+    cfg = make_cfg(tmp_path, tmp_path / "data", "logger=[]")
+    assert train_module.make_trainer(cfg, "classifier", []).precision == "bf16-mixed"
+    assert train_module.make_trainer(cfg, "classifier", [], fitting=False).precision == "32-true"
+    assert train_module.make_trainer(cfg, "representation", []).precision == "32-true"  # pseudo labels unchanged
+
+
+def test_native_bf16_reads_the_cpu_flags(monkeypatch):
+    import terrain.train as train_module
+
+    flags = {"plain": "flags : fpu sse avx2 avx512f\n", "amx": "flags : fpu avx512f amx_bf16 amx_tile\n"}
+    for name, expected in (("plain", False), ("amx", True)):
+        monkeypatch.setattr(train_module.Path, "read_text", lambda self, text=flags[name]: text)
+        assert train_module.native_bf16("cpu") is expected
+    assert train_module.native_bf16("mps") is False
+
+
 @pytest.mark.parametrize("launcher, cls", [("slurm", "SlurmLauncher"), ("local", "JoblibLauncher")])
 def test_launchers_resolve_to_importable_plugins(launcher, cls):
     cfg = hydra_cfg(f"hydra/launcher={launcher}", "hydra.launcher.partition=gpu" if launcher == "slurm" else "threads=1")

@@ -19,6 +19,8 @@ from terrain.models.components import build_resnet
 
 # torchmetrics' NMI builds a sparse contingency table and torch warns on every call that it skips invariant checks
 warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")
+# the model summary counts parameter bytes; it cannot for bf16-mixed and says so on every fit
+warnings.filterwarnings("ignore", message="Precision bf16-mixed is not supported by the model summary")
 
 
 class TerrainClassifier(L.LightningModule):
@@ -47,7 +49,8 @@ class TerrainClassifier(L.LightningModule):
                 raise ValueError(f"cluster_to_class must give each of the {num_classes} outputs a class index into "
                                  f"class_names, got {cluster_to_class!r} for {class_names!r}")
         self.save_hyperparameters(ignore=["optimizer"])
-        self.net = build_resnet(backbone, num_classes, weights_path)
+        # channels_last: the convolutions' fast layout on CPUs (oneDNN) and tensor cores (measured in BENCHMARKS.md)
+        self.net = build_resnet(backbone, num_classes, weights_path).to(memory_format=torch.channels_last)
         self.optimizer_factory = optimizer or partial(torch.optim.AdamW, lr=1e-3, weight_decay=1e-4)
         self.test_scores: dict | None = None
         if cluster_to_class is not None:
@@ -72,7 +75,7 @@ class TerrainClassifier(L.LightningModule):
         return [names[c] for c in mapping]
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        return self.net(images)
+        return self.net(images.contiguous(memory_format=torch.channels_last))
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
         # ground textures have no up or left: flips are free; brightness/contrast jitter covers lighting drift
