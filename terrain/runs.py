@@ -12,6 +12,7 @@ reused directory by an earlier attempt is never mistaken for this run's result.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,16 @@ from typing import Any
 from terrain.io import atomic_write_json
 
 RUN_FILE = "run.json"
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident memory so far, in MiB (pages of memory-mapped caches it touched count too)."""
+    try:
+        import resource
+    except ImportError:  # not a Unix
+        return float("nan")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024  # bytes on macOS, KiB on Linux
 
 
 def read_run(run_dir: str | Path) -> dict | None:

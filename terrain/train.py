@@ -29,7 +29,7 @@ from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
 from terrain.io import atomic_write_json
 from terrain.log import RankedLogger
-from terrain.runs import RUN_FILE, config_differences, read_run, write_run
+from terrain.runs import RUN_FILE, config_differences, peak_rss_mib, read_run, write_run
 
 log = RankedLogger(__name__)
 
@@ -175,6 +175,7 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
     dm.prepare_data()
     dm.setup()
     timings["features_s"] = time.perf_counter() - t
+    peak_mib = {"features": peak_rss_mib()}  # the process's peak so far, at the end of each stage
 
     # -- stage 1: representation -> pseudo labels ----------------------------------------------------------
     labels_file = out / "checkpoints" / "pseudo_labels.npz"
@@ -210,7 +211,9 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         "classes": list(dm.classes), "n_train_frames": dm.n_frames("train"), "n_test_frames": dm.n_frames("test"),
         "cluster": dict(result.metrics), "skipped_baselines": list(result.skipped_baselines),
         "resumed": bool(cfg.get("resume")),
+        "peak_rss_mib": peak_mib,
     }
+    peak_mib["representation"] = peak_rss_mib()  # with encoding and clustering (if this process ran them)
     if result.class_map is not None:
         metrics["cluster_to_class"] = [dm.classes[c] for c in result.cluster_to_class()]
 
@@ -228,6 +231,7 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
                              preprocessing=dm.preprocessing.to_dict())
     fit_stage(cfg, "classifier", classifier, dm, [])
     timings["classifier_s"] = time.perf_counter() - t
+    peak_mib["classifier"] = peak_rss_mib()
 
     # -- test: camera only, the paper's Table III -----------------------------------------------------------
     if dm.labels("test") is not None and result.class_map is not None:
@@ -235,6 +239,7 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         trainer = make_trainer(cfg, "classifier", [], fitting=False)
         trainer.test(classifier, datamodule=dm, verbose=False)
         timings["test_s"] = time.perf_counter() - t
+        peak_mib["test"] = peak_rss_mib()
         metrics["test"] = {**classifier.test_scores, "frames_per_s": dm.n_frames("test") / timings["test_s"]}
         tb = next((lg for lg in trainer.loggers if isinstance(lg, L.pytorch.loggers.TensorBoardLogger)), None)
         if tb is not None and trainer.is_global_zero:

@@ -259,3 +259,32 @@ def test_eq3_over_a_bounded_set_of_sequences():
         assert nmi(terrain, capped.labels_) >= nmi(terrain, full.labels_) - 5
     auto = FeatureSwitchingClustering(n_clusters="auto", components_per_cluster=3, max_sequences=50).fit(X)
     assert auto.n_reference_sequences_ == 50 and 2 <= auto.n_clusters_ <= 10
+
+
+def test_the_em_memo_returns_what_a_fresh_fit_would_and_keys_on_content(monkeypatch):
+    """The stage's variants share their sequence EM through the memo: a hit must equal a fresh fit, a changed
+    parameter or changed data (even in the same array object) must miss, and the caller's copy is its own."""
+    from terrain.clustering import mixture
+
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.normal(m, 0.3, (60, 2)) for m in (0.0, 3.0, 6.0)]).astype(np.float32)
+    fits = []
+    real = mixture._gmm
+    monkeypatch.setattr(mixture, "_gmm", lambda *a, **k: fits.append(a[1]) or real(*a, **k))
+    monkeypatch.setattr(mixture, "_MEMO", type(mixture._MEMO)())
+    first = mixture.fit_gmm(X, 3, random_state=1)
+    first[:] = -1  # the caller may write into its labels
+    again = mixture.fit_gmm(X, 3, random_state=1)
+    assert len(fits) == 1 and (again >= 0).all()
+    again_copy = again.copy()
+    again[:] = -1  # a hit's labels are the caller's too
+    np.testing.assert_array_equal(mixture.fit_gmm(X, 3, random_state=1), again_copy)
+    mixture._MEMO.clear()
+    np.testing.assert_array_equal(again_copy, mixture.fit_gmm(X, 3, random_state=1))  # = a fresh fit
+    mixture.fit_gmm(X, 3, random_state=2)
+    X[0, 0] += 1.0
+    mixture.fit_gmm(X, 3, random_state=1)
+    assert len(fits) == 4
+    mixture.fit_gmm(X, 3, random_state=None)
+    mixture.fit_gmm(X, 3, random_state=None)  # unseeded: never from the memo
+    assert len(fits) == 6

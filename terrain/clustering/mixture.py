@@ -2,20 +2,49 @@
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import silhouette_score
 from sklearn.mixture import GaussianMixture
 
 
+# The labels of the last few fits, by (data, parameters). A run's clustering stage fits the same EM several times
+# on the same latents: `ours` and `ours_no_switch` share their sequence EM, `ours_unscaled`, `ours_plus` and the
+# audio EM baseline theirs. A seeded fit is deterministic, so the memo changes no result, only the time
+# (bench/clustering_scale.py --methods stage).
+_MEMO: OrderedDict[bytes, np.ndarray] = OrderedDict()
+_MEMO_SIZE = 4
+
+
+def _fingerprint(X: np.ndarray, *params) -> bytes:
+    digest = hashlib.blake2b(repr((X.shape, X.dtype.str, params)).encode(), digest_size=32)
+    digest.update(np.ascontiguousarray(X).view(np.uint8).reshape(-1))
+    return digest.digest()
+
+
 def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full", random_state: int = 0,
             max_components: int = 10, n_init: int = 1) -> np.ndarray:
     """EM labels per row; ``"auto"`` picks the component count by BIC (the mixture's own model selection)."""
+    X = np.asarray(X)
+    seeded = isinstance(random_state, (int, np.integer))  # an unseeded or Generator-seeded fit is not a function
+    key = _fingerprint(X, n_components, covariance_type, int(random_state), max_components, n_init) if seeded else None
+    if key in _MEMO:
+        _MEMO.move_to_end(key)
+        return _MEMO[key].copy()
     if n_components == "auto":
         fits = [_gmm(X, k, covariance_type, random_state, n_init) for k in range(1, min(max_components, len(X)) + 1)]
-        best = min(fits, key=lambda g: g.bic(X))
-        return best.predict(X)
-    return _gmm(X, min(int(n_components), len(X)), covariance_type, random_state, n_init).predict(X)
+        labels = min(fits, key=lambda g: g.bic(X)).predict(X)
+    else:
+        labels = _gmm(X, min(int(n_components), len(X)), covariance_type, random_state, n_init).predict(X)
+    if key is None:
+        return labels
+    _MEMO[key] = labels.copy()
+    while len(_MEMO) > _MEMO_SIZE:
+        _MEMO.popitem(last=False)
+    return labels
 
 
 def _gmm(X, k, covariance_type, random_state, n_init=1) -> GaussianMixture:

@@ -46,7 +46,8 @@ from terrain.datamodules.scene import (
     frame_files,
     split_recordings,
     iter_frames,
-    read_audio,
+    AUDIO_BLOCK,
+    open_audio,
     read_labels,
     video_source,
 )
@@ -55,8 +56,10 @@ from terrain.log import RankedLogger
 
 log = RankedLogger(__name__)
 
-# Bump when the feature code changes meaning: it is part of every cache key.
-FEATURE_VERSION = 1
+# Bump when the feature code changes meaning: it is part of every cache key. 2: audio streamed in blocks (the
+# resampled length is now the exact ceil(new * n / orig); torchaudio's float32 ceil could differ by a few samples
+# beyond 2^24 of them, ~13 min at 22,050 Hz, which moved the reflected last frames).
+FEATURE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -134,21 +137,89 @@ def _hz_to_mel(hz: float) -> float:  # HTK, as the MFCC transform's mel_scale="h
 # ---------------------------------------------------------------------------------------------------- audio
 
 
-def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg: FeatureConfig = FeatureConfig(),
+class _ArrayAudio:
+    """An in-memory signal behind :class:`AudioFile`'s ``read``: mono mix, zeros outside."""
+
+    def __init__(self, audio: np.ndarray, rate: int):
+        audio = np.asarray(audio, dtype=np.float32)
+        self.mono = audio.mean(axis=1) if audio.ndim == 2 else audio
+        self.rate, self.n_samples = int(rate), len(self.mono)
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        out = np.zeros(max(stop - start, 0), dtype=np.float32)
+        lo, hi = max(start, 0), min(stop, self.n_samples)
+        if hi > lo:
+            out[lo - start:hi - start] = self.mono[lo:hi]
+        return out
+
+
+class _FeatureSignal:
+    """The signal the MFCCs analyse (resampled to the feature rate, pre-emphasised), computed block by block.
+
+    ``get(lo, hi)`` returns samples ``lo:hi`` of it. Values are those of resampling and pre-emphasising the whole
+    recording at once: blocks are resampled from source samples aligned to the resampler's period, with a margin
+    of zeros-or-neighbours wider than its kernel, exactly as the whole-signal call pads its ends with zeros.
+    Memory: one block (``AUDIO_BLOCK`` samples and the request) whatever the recording's length.
+    """
+
+    def __init__(self, source, feature_rate: int, preemphasis: float):
+        self.source, self.rate, self.preemphasis = source, feature_rate, preemphasis
+        self.resampler = None
+        if feature_rate != source.rate:
+            # the kernel in float32, as torchaudio.functional.resample builds it for a float32 signal
+            self.resampler = torchaudio.transforms.Resample(source.rate, feature_rate, dtype=torch.float32)
+            g = math.gcd(source.rate, feature_rate)
+            self.orig, self.new = source.rate // g, feature_rate // g  # periods in source / feature samples
+            self.n = -(-self.new * source.n_samples // self.orig)  # torchaudio's ceil(new * length / orig)
+            self.margin = self.orig * (2 + -(-(self.resampler.width + self.orig) // self.orig))  # source samples
+        else:
+            self.n = source.n_samples
+        self.cached_lo, self.cached = 0, np.empty(0, np.float32)
+
+    def _resampled(self, lo: int, hi: int) -> np.ndarray:
+        """Samples lo:hi (0 <= lo < hi <= n) of the feature-rate signal, before pre-emphasis."""
+        if self.resampler is None:
+            return self.source.read(lo, hi)
+        first, last = lo // self.new, -(-hi // self.new)  # whole resampler periods covering lo:hi
+        raw = self.source.read(first * self.orig - self.margin, last * self.orig + self.margin)
+        with torch.no_grad():
+            out = self.resampler(torch.from_numpy(raw)).numpy()
+        skip = self.margin // self.orig * self.new  # feature samples that come from the margin
+        return out[skip + lo - first * self.new:skip + hi - first * self.new]
+
+    def get(self, lo: int, hi: int) -> np.ndarray:
+        if not (self.cached_lo <= lo and hi <= self.cached_lo + len(self.cached)):
+            block_hi = min(self.n, max(hi, lo + AUDIO_BLOCK))
+            start = max(lo - 1, 0)  # pre-emphasis needs the sample before the block
+            x = self._resampled(start, block_hi)
+            if self.preemphasis:
+                y = x.copy()
+                y[1:] -= self.preemphasis * x[:-1]  # y[t] = x[t] - a x[t-1]; y[0] = x[0], as torchaudio's
+                x = y
+            self.cached_lo, self.cached = lo, x[lo - start:]
+        return self.cached[lo - self.cached_lo:hi - self.cached_lo]
+
+
+def _reflect(index: np.ndarray, n: int) -> np.ndarray:
+    """``np.pad(..., mode="reflect")``'s source index for padded positions ``index`` (relative to sample 0)."""
+    if n == 1:
+        return np.zeros_like(index)
+    period = 2 * (n - 1)
+    folded = np.mod(index, period)
+    return np.where(folded < n, folded, period - folded)
+
+
+def mfcc_per_frame(audio, rate: int, n_frames: int, fps: float, cfg: FeatureConfig = FeatureConfig(),
                    progress: bool = False) -> np.ndarray:
     """Exactly one MFCC vector per video frame: (n_frames, n_mfcc) float32.
 
-    ``audio`` is (samples,) or (samples, channels); channels are averaged to mono.
+    ``audio``: an :class:`AudioFile` (read in blocks: a recording of any length takes bounded memory) or an array
+    of samples (samples,) or (samples, channels); channels are averaged to mono. ``rate``: its sample rate.
     """
-    signal = torch.as_tensor(np.asarray(audio, dtype=np.float32))
-    if signal.ndim == 2:
-        signal = signal.mean(dim=1)
-    sr = rate
-    if cfg.sample_rate is not None and cfg.sample_rate != rate:
-        signal = torchaudio.functional.resample(signal, orig_freq=rate, new_freq=cfg.sample_rate)
-        sr = cfg.sample_rate
-    if cfg.preemphasis:
-        signal = torchaudio.functional.preemphasis(signal[None], coeff=cfg.preemphasis)[0]
+    source = audio if hasattr(audio, "read") else _ArrayAudio(audio, rate)
+    if source.rate != rate:
+        raise ValueError(f"rate={rate} but the audio is at {source.rate} Hz")
+    sr = cfg.sample_rate if cfg.sample_rate is not None else rate
     win = int(round(cfg.window_s * sr))
     if win > cfg.n_fft:
         raise ValueError(
@@ -157,10 +228,9 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
         )
     if win < 2:
         raise ValueError(f"a {cfg.window_s} s window at {sr} Hz is under two samples")
+    signal = _FeatureSignal(source, sr, cfg.preemphasis)
     centres = np.round(np.arange(n_frames) * sr / fps).astype(np.int64)
-    left = win // 2
-    right = max(win - left, int(centres[-1]) + (win - left) - (signal.numel() - 1))
-    padded = torch.from_numpy(np.pad(signal.numpy(), (left, right), mode="reflect"))
+    left = win // 2  # frame i's window: samples centres[i] - left ... + win, reflected at the signal's ends
     # What torchaudio's MFCC transform computes for one n_fft-long frame (center=False), done directly: its stft
     # centres the win-long window inside the frame and zero-pads around it; |rfft|^2, HTK mel filters, log(+1e-6),
     # orthonormal DCT-II. Written out, the frame and spectrum buffers are allocated once, frames are filled by
@@ -182,8 +252,15 @@ def mfcc_per_frame(audio: np.ndarray, rate: int, n_frames: int, fps: float, cfg:
     with torch.no_grad():
         for start in tqdm(chunks, desc="MFCC", unit="chunk", disable=not progress):
             idx = centres[start:start + cfg.chunk_frames]
-            for j, c in enumerate(idx):  # padded index c + left - left: the window centred on the frame's time
-                frames[j] = padded[c:c + win]
+            first, stop = int(idx[0]) - left, int(idx[-1]) - left + win  # this chunk's span, in signal samples
+            if first >= 0 and stop <= signal.n:
+                span = torch.from_numpy(signal.get(first, stop))
+            else:  # a chunk at an end of the signal: gather its reflected samples once
+                where = _reflect(np.arange(first, stop), signal.n)
+                lo = int(where.min())
+                span = torch.from_numpy(signal.get(lo, int(where.max()) + 1)[where - lo])
+            for j, c in enumerate(idx - idx[0]):
+                frames[j] = span[c:c + win]
             frames[:len(idx)] *= window
             spec = torch.fft.rfft(buffer[:len(idx)], out=spectrum[:len(idx)])
             # |X|^2 @ filters as (re^2, im^2 interleaved) @ (each filter row twice): one pass, no square root
@@ -340,11 +417,12 @@ def extract_recording(scene: SceneInfo, recording: Path, cfg: FeatureConfig, pro
     """
     source = video_source(recording)
     wav = audio_path(recording)
-    audio, rate = read_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
+    audio = open_audio(wav)  # cheap checks first: a bad audio file fails before the video is decoded
+    rate = audio.rate
     check_audio_rate(wav, rate, cfg)
     images, frame_size = read_images(source, scene.fps, cfg, progress, into=images_into)
-    check_audio_covers_video(wav, audio.shape[0], rate, len(images), scene.fps, cfg.audio_tolerance_s)
-    extra_s = audio.shape[0] / rate - len(images) / scene.fps
+    check_audio_covers_video(wav, audio.n_samples, rate, len(images), scene.fps, cfg.audio_tolerance_s)
+    extra_s = audio.n_samples / rate - len(images) / scene.fps
     if extra_s > 1.0:
         log.warning("%s: the audio runs %.2f s past the last video frame; only its start is used "
                     "(sample 0 is taken as the time of frame 0)", wav, extra_s)

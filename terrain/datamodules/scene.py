@@ -223,33 +223,80 @@ def audio_path(split_dir: Path) -> Path:
     return _find_one(split_dir, AUDIO_NAMES, "audio")
 
 
-def read_audio(path: Path) -> tuple[np.ndarray, int]:
-    """Return (mono samples (n,) float32, sample rate): channels averaged, as the features use them.
+@dataclass(frozen=True)
+class AudioFile:
+    """A recording's audio, read in blocks: ``read(start, stop)`` gives the mono mix (channels averaged, as the
+    features use it) of samples ``start:stop`` as float32, zeros outside the file. Made by :func:`open_audio`,
+    which has checked the whole file."""
+
+    path: Path
+    rate: int
+    n_samples: int
+    channels: int
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        out = np.zeros(max(stop - start, 0), dtype=np.float32)
+        lo, hi = max(start, 0), min(stop, self.n_samples)
+        if hi > lo:
+            with sf.SoundFile(str(self.path)) as f:
+                f.seek(lo)
+                data = f.read(hi - lo, dtype="float32", always_2d=True)
+            if len(data) != hi - lo:
+                raise SceneFormatError(f"{self.path}: holds {lo + len(data)} readable samples, its header says "
+                                       f"{self.n_samples} (a truncated file?)")
+            out[lo - start:hi - start] = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
+        return out
+
+
+AUDIO_BLOCK = 1 << 20  # samples per read: what audio ever takes in memory, whatever the recording's length
+
+
+def open_audio(path: Path) -> AudioFile:
+    """Check a WAV/FLAC file in one pass of bounded blocks and return it as an :class:`AudioFile`.
 
     Rejects empty and non-finite audio, and a mono mix that carries nothing: all zeros (also channels that cancel
     each other, e.g. a stereo pair in anti-phase) or one constant value.
     """
     if not path.is_file():
         raise SceneFormatError(f"{path}: audio file missing")
+    n, nonfinite, any_signal = 0, 0, False
+    mono_energy = channel_energy = 0.0
+    low, high, first = math.inf, -math.inf, 0.0
     try:
-        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+        with sf.SoundFile(str(path)) as f:
+            rate, channels = int(f.samplerate), int(f.channels)
+            while True:  # f.read, not f.blocks: a block's length is what was read (a file shorter than its header)
+                data = f.read(AUDIO_BLOCK, dtype="float32", always_2d=True)
+                if not len(data):
+                    break
+                finite = np.isfinite(data)
+                if not finite.all():
+                    nonfinite += int((~finite).any(axis=1).sum())
+                    n += len(data)
+                    continue
+                mono = data.mean(axis=1) if channels > 1 else data[:, 0]
+                if n == 0:
+                    first = float(mono[0])
+                n += len(data)
+                any_signal = any_signal or bool(np.any(data))
+                mono_energy += float(np.dot(mono, mono))
+                channel_energy += float(np.vdot(data, data))
+                low, high = min(low, float(mono.min())), max(high, float(mono.max()))
     except (sf.LibsndfileError, RuntimeError) as err:
         raise SceneFormatError(f"{path}: not a readable WAV/FLAC file ({err})") from err
-    if data.shape[0] == 0:
+    if n == 0:
         raise SceneFormatError(f"{path}: the audio is empty (0 samples)")
-    if not np.isfinite(data).all():
-        bad = int((~np.isfinite(data)).any(axis=1).sum())
-        raise SceneFormatError(f"{path}: the audio contains NaN or Inf ({bad} samples)")
-    if not np.any(data):
+    if nonfinite:
+        raise SceneFormatError(f"{path}: the audio contains NaN or Inf ({nonfinite} samples)")
+    if not any_signal:
         raise SceneFormatError(f"{path}: the audio is all zeros (was the microphone connected?)")
-    mono = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
     # cancelling channels leave at most rounding noise: 60 dB below the channels themselves
-    if data.shape[1] > 1 and np.linalg.norm(mono) < 1e-3 * np.linalg.norm(data) / np.sqrt(data.shape[1]):
-        raise SceneFormatError(f"{path}: the {data.shape[1]} channels cancel to silence when mixed to mono "
+    if channels > 1 and math.sqrt(mono_energy) < 1e-3 * math.sqrt(channel_energy) / math.sqrt(channels):
+        raise SceneFormatError(f"{path}: the {channels} channels cancel to silence when mixed to mono "
                                "(one channel in anti-phase?); keep the microphone's channel only")
-    if np.ptp(mono) == 0:
-        raise SceneFormatError(f"{path}: the audio is one constant value ({mono[0]:g}) throughout: no signal")
-    return np.ascontiguousarray(mono), int(rate)
+    if high == low:
+        raise SceneFormatError(f"{path}: the audio is one constant value ({first:g}) throughout: no signal")
+    return AudioFile(path, rate, n, channels)
 
 
 def check_audio_covers_video(path: Path, n_samples: int, rate: int, n_frames: int, fps: float,
