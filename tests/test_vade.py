@@ -85,3 +85,24 @@ def test_mixture_is_initialised_from_a_seeded_gmm_on_the_pretrained_encoder(data
     fresh.init_mixture = lambda: (seen.append(fresh.current_epoch), fresh_init())[1]
     trainer.fit(fresh, datamodule=dm)
     assert seen == [1] and fresh.pretrained
+
+
+def test_kl_warm_up_ramps_the_kl_part_after_pretraining(monkeypatch):
+    """w = kl_warmup_epochs: weight 1/w, 2/w, ... 1 from the first epoch after pretraining; the loss is
+    recon + weight * kl (a ramp counted from epoch 0, or applied to recon, would not give these)."""
+    from terrain.models.vade import VaDE
+
+    epoch = [0]
+    monkeypatch.setattr(VaDE, "current_epoch", property(lambda self: epoch[0]))
+    model = VaDE(modalities=["audio"], n_clusters=3, pretrain_epochs=2, kl_warmup_epochs=3)
+    model.pretrained = True
+    batch = {"mfcc": torch.randn(8, 26), "index": torch.arange(8)}
+    weights = []
+    for epoch[0] in (2, 3, 4, 5):
+        terms = model.losses(batch)
+        weights.append(model.kl_weight())
+        torch.testing.assert_close(terms["loss"], terms["recon"] + model.kl_weight() * terms["kl"])
+    assert weights == pytest.approx([1 / 3, 2 / 3, 1.0, 1.0])
+    assert VaDE(modalities=["audio"], n_clusters=3, kl_warmup_epochs=0).kl_weight() == 1.0
+    with pytest.raises(ValueError, match=r"kl_warmup_epochs must be a whole number >= 0, got -1"):
+        VaDE(modalities=["audio"], n_clusters=3, kl_warmup_epochs=-1)

@@ -9,7 +9,9 @@ initialisation, so both are part of this module:
 1. epochs < ``pretrain_epochs``: a plain autoencoder (reconstruction of the posterior mean only);
 2. at epoch ``pretrain_epochs``: a diagonal GaussianMixture (scikit-learn, seeded) fitted on the encoded train
    frames initialises π, μ_c, σ²_c (on rank 0, then broadcast);
-3. afterwards: the VaDE ELBO.
+3. afterwards: the VaDE ELBO, its KL part weighted up from 0 to 1 over ``kl_warmup_epochs`` (0: at once, as
+   the paper's). Without the ramp the mixture, now fitted on sampled z, can follow posterior noise wider than the
+   encoder's spread of the frames and collapse onto one component (audio VaDE: RESULTS.md).
 
 ``encode`` returns the latent means under ``"z"`` and the cluster posteriors under ``"vade_posterior"``; the
 clusterer :class:`terrain.clustering.PosteriorArgmax` turns the latter into labels (torch-free).
@@ -54,13 +56,15 @@ def vade_loss(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, log_pi: t
 class VaDE(RepresentationModule):
     def __init__(self, modalities: Sequence[str] = ("audio",), n_clusters: int = 4, audio: dict | None = None,
                  visual: dict | None = None, pretrain_epochs: int = 5, optimizer: OptimizerFactory | None = None,
-                 init_seed: int = 0):
+                 init_seed: int = 0, kl_warmup_epochs: int = 0):
         if not isinstance(n_clusters, int) or n_clusters < 1:
             raise ValueError(f"VaDE needs a fixed cluster count (its mixture size), got n_clusters={n_clusters!r}; "
                              "set model.representation.n_clusters to an int (or null for the scene's class count)")
         unknown = set(modalities) - set(MODALITY_KEYS)
         if not modalities or unknown:
             raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
+        if isinstance(kl_warmup_epochs, bool) or not isinstance(kl_warmup_epochs, int) or kl_warmup_epochs < 0:
+            raise ValueError(f"kl_warmup_epochs must be a whole number >= 0, got {kl_warmup_epochs!r}")
         builders = {"audio": lambda: audio_vae_net(**(audio or {})), "visual": lambda: visual_vae_net(**(visual or {}))}
         super().__init__({m: builders[m]() for m in modalities}, optimizer)
         self.save_hyperparameters(ignore=["optimizer"])
@@ -102,6 +106,14 @@ class VaDE(RepresentationModule):
             p.data.copy_(torch.as_tensor(v, dtype=p.dtype))
         self.pretrained = True
 
+    def kl_weight(self) -> float:
+        """The KL part's weight in the epoch under way: 1 / w, 2 / w ... 1 over the first w epochs after
+        pretraining (w = ``kl_warmup_epochs``), 1 without a warm-up."""
+        w = self.hparams.kl_warmup_epochs
+        if w <= 0:
+            return 1.0
+        return min(1.0, (self.current_epoch - self.hparams.pretrain_epochs + 1) / w)
+
     def losses(self, batch: dict) -> dict[str, torch.Tensor]:
         mu, logvar = self._encode(batch)
         if not self.pretrained:
@@ -110,7 +122,7 @@ class VaDE(RepresentationModule):
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
         recon = self._recon(batch, z)
         kl, _ = vade_loss(z, mu, logvar, torch.log_softmax(self.log_pi, 0), self.mu_c, self.logvar_c)
-        return {"recon": recon, "kl": kl, "loss": recon + kl}
+        return {"recon": recon, "kl": kl, "loss": recon + self.kl_weight() * kl}
 
     @torch.no_grad()
     def encode(self, batch: dict) -> dict[str, torch.Tensor]:

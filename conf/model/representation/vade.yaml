@@ -12,6 +12,7 @@ visual:
   channels: [16, 32, 64, 128]
   latent_dim: 16
 pretrain_epochs: 5
+kl_warmup_epochs: 0     # epochs over which the KL part ramps up after pretraining (0: the paper's VaDE)
 init_seed: ${seed}
 optimizer:
   _target_: torch.optim.Adam
