@@ -68,13 +68,14 @@ class CameraFrames(IterableDataset):
         self.source, self.fps, self.preprocessing, self.progress = source, fps, preprocessing, progress
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
-        frames = iter_frames(self.source, self.fps)
+        frames = iter_frames(self.source, self.fps, bgr=True)  # channels swapped on the crop (crop_resize)
         bar = tqdm(frames, total=estimate_frame_count(self.source) if self.progress else None, desc=f"predict {self.source.name}",
                    unit="fr", disable=not self.progress)
         for i, frame in enumerate(bar):
             if i == 0 and (warning := self.preprocessing.field_of_view_warning(frame, self.source)):
                 log.warning(warning)
-            yield {"image": self.preprocessing.normalise(self.preprocessing.crop(frame, self.source)),
+            crop = self.preprocessing.crop(frame, self.source, from_bgr=True)
+            yield {"image": self.preprocessing.normalise(crop),
                    "index": torch.tensor(i, dtype=torch.long)}
 
 

@@ -253,3 +253,18 @@ def test_open_audio_mixes_and_checks_across_blocks(tmp_path, monkeypatch):
     sf.write(str(tmp_path / "flat.wav"), np.full((5000, 1), 0.25, np.float32), 22050, subtype="FLOAT")
     with pytest.raises(SceneFormatError, match=r"flat.wav: the audio is one constant value \(0.25\) throughout"):
         open_audio(tmp_path / "flat.wav")
+
+
+@pytest.mark.parametrize("crop_size", [None, 100, 128], ids=["largest_square_resized", "crop_resized", "crop_only"])
+def test_crops_cut_from_bgr_frames_are_those_of_the_rgb_frames(crop_size):
+    """Extraction and predict swap the channels of the crop, not of the frame: bit for bit the same crops."""
+    import cv2
+
+    from terrain.datamodules.preprocessing import crop_resize
+
+    rgb = np.random.default_rng(2).integers(0, 256, (150, 210, 3), dtype=np.uint8)
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    expected = crop_resize(rgb, crop_size, 128 if crop_size != 100 else 64)
+    got = crop_resize(bgr, crop_size, 128 if crop_size != 100 else 64, from_bgr=True)
+    assert got.flags.c_contiguous and got.dtype == np.uint8
+    np.testing.assert_array_equal(got, expected)

@@ -287,14 +287,14 @@ def read_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool = F
     capacity = total if total and total <= 120_000 else 1024
     crops = np.empty((capacity, cfg.image_size, cfg.image_size, 3), dtype=np.uint8)
     n, size = 0, None
-    for frame in tqdm(iter_frames(source, fps), total=total, desc=f"frames {source.parent.name}", unit="fr",
-                      disable=not progress):
+    for frame in tqdm(iter_frames(source, fps, bgr=True), total=total, desc=f"frames {source.parent.name}",
+                      unit="fr", disable=not progress):
         size = size or (frame.shape[1], frame.shape[0])
         if n == len(crops):  # more frames than expected: grow by half
             grown = np.empty((len(crops) + len(crops) // 2 + 1,) + crops.shape[1:], dtype=np.uint8)
             grown[:n] = crops
             crops = grown
-        crops[n] = crop_resize(frame, cfg.crop_size, cfg.image_size, source)
+        crops[n] = crop_resize(frame, cfg.crop_size, cfg.image_size, source, from_bgr=True)
         n += 1
     return crops[:n], size
 
@@ -306,10 +306,10 @@ def _stream_images(source: Path, fps: float, cfg: FeatureConfig, progress: bool,
     n, size = 0, None
     total = estimate_frame_count(source)
     with raw.open("wb") as f:
-        for frame in tqdm(iter_frames(source, fps), total=total, desc=f"frames {source.parent.name}", unit="fr",
-                          disable=not progress):
+        for frame in tqdm(iter_frames(source, fps, bgr=True), total=total, desc=f"frames {source.parent.name}",
+                          unit="fr", disable=not progress):
             size = size or (frame.shape[1], frame.shape[0])
-            f.write(crop_resize(frame, cfg.crop_size, cfg.image_size, source).tobytes())
+            f.write(crop_resize(frame, cfg.crop_size, cfg.image_size, source, from_bgr=True).tobytes())
             n += 1
     shape = (n, cfg.image_size, cfg.image_size, 3)
     with into.open("wb") as out, raw.open("rb") as body:  # plain file copies: no mapped pages resident

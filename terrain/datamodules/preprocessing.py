@@ -21,8 +21,10 @@ from terrain.datamodules.scene import SceneFormatError
 
 
 def crop_resize(frame: np.ndarray, crop_size: int | None, image_size: int, source: Path | None = None,
-                advice: str = "set data.features.crop_size to null for the largest centred square") -> np.ndarray:
-    """Centre square crop resized to ``image_size``: (image_size, image_size, 3) uint8."""
+                advice: str = "set data.features.crop_size to null for the largest centred square",
+                from_bgr: bool = False) -> np.ndarray:
+    """Centre square crop resized to ``image_size``: (image_size, image_size, 3) uint8; ``from_bgr``: the frame is
+    in OpenCV's BGR order and the crop is returned as RGB."""
     h, w = frame.shape[:2]
     side = crop_size or min(h, w)
     if side > min(h, w):
@@ -32,7 +34,7 @@ def crop_resize(frame: np.ndarray, crop_size: int | None, image_size: int, sourc
     crop = frame[top:top + side, left:left + side]
     if side != image_size:
         crop = cv2.resize(crop, (image_size, image_size), interpolation=cv2.INTER_AREA)
-    return np.ascontiguousarray(crop)
+    return cv2.cvtColor(crop, cv2.COLOR_BGR2RGB) if from_bgr else np.ascontiguousarray(crop)
 
 
 @dataclass(frozen=True)
@@ -43,11 +45,11 @@ class ImagePreprocessing:
     image_std: Sequence[float]
     source_size: Sequence[int] | None = None  # (width, height) of the training frames; None: not recorded
 
-    def crop(self, frame: np.ndarray, source: Path | None = None) -> np.ndarray:
+    def crop(self, frame: np.ndarray, source: Path | None = None, from_bgr: bool = False) -> np.ndarray:
         trained = f"{self.source_size[0]}x{self.source_size[1]} " if self.source_size else ""
         return crop_resize(frame, self.crop_size, self.image_size, source,
                            advice=f"the classifier was trained on centre crops of {trained}frames; give frames of "
-                                  "the training camera's size")
+                                  "the training camera's size", from_bgr=from_bgr)
 
     def field_of_view_warning(self, frame: np.ndarray, source: Path | None = None) -> str | None:
         """What is wrong when frames differ in size from the training frames: a fixed-pixel crop then covers

@@ -172,8 +172,11 @@ def estimate_frame_count(source: Path) -> int | None:
     return n if n > 0 else None
 
 
-def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
+def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> Iterator[np.ndarray]:
     """Yield RGB uint8 frames (H, W, 3) from a video file or a frames/ folder, in time order.
+
+    ``bgr``: OpenCV's channel order, as decoded. A caller that crops and resizes first swaps the channels of the
+    small crop instead of the whole frame (the swap commutes with both: the same values, less work).
 
     Raises SceneFormatError for an unreadable or empty source, or a container frame rate that disagrees with
     scene.yaml's (that would misalign audio and video).
@@ -189,7 +192,7 @@ def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
             elif img.shape != first[1]:  # a fixed-pixel crop would cover another field of view
                 raise SceneFormatError(f"{path}: {img.shape[1]}x{img.shape[0]} pixels, but {first[0].name} is "
                                        f"{first[1][1]}x{first[1][0]}; every frame of a folder must have one size")
-            yield cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+            yield img if bgr else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         return
     if not source.is_file():
         raise SceneFormatError(f"{source}: video file missing")
@@ -209,7 +212,7 @@ def iter_frames(source: Path, fps: float | None = None) -> Iterator[np.ndarray]:
             if not ok:
                 break
             n += 1
-            yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+            yield frame if bgr else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if n == 0:
             raise SceneFormatError(f"{source}: the video holds no decodable frames")
     finally:
