@@ -54,9 +54,20 @@ def machine() -> str:
 
 def commit() -> str:
     sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
-                           text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                            f":!{DOC.relative_to(ROOT)}"],  # the page this suite writes is not the code measured
+                           cwd=ROOT, capture_output=True, text=True).stdout.strip()
     return sha.strip() + (" with uncommitted changes" if dirty else "")
+
+
+def as_markdown(stdout: str) -> str:
+    """A benchmark's output with a blank line before each table (Markdown renders a table only after one)."""
+    lines: list[str] = []
+    for line in stdout.strip().splitlines():
+        if line.startswith("|") and lines and lines[-1] and not lines[-1].startswith("|"):
+            lines.append("")
+        lines.append(line)
+    return "\n".join(lines)
 
 
 def run_block(name: str) -> str:
@@ -66,7 +77,7 @@ def run_block(name: str) -> str:
         out = subprocess.run([sys.executable, *cmd], cwd=ROOT, capture_output=True, text=True)
         if out.returncode:
             raise SystemExit(f"{' '.join(cmd)} failed ({out.returncode}):\n{out.stderr[-3000:]}")
-        parts.append(f"```bash\n.venv/bin/python {' '.join(cmd)}\n```\n\n{out.stdout.strip()}\n\n"
+        parts.append(f"```bash\n.venv/bin/python {' '.join(cmd)}\n```\n\n{as_markdown(out.stdout)}\n\n"
                      f"({time.perf_counter() - start:.0f} s)")
         print(f"{name}: {' '.join(cmd)} done", file=sys.stderr, flush=True)
     stamp = f"{time.strftime('%Y-%m-%d')}, commit {commit()}; {machine()}; nothing else running."

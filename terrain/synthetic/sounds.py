@@ -91,7 +91,10 @@ def synthesize_audio(rng: np.random.Generator, classes: list[TerrainClass], rout
     # wheel-rotation modulation (radius 5 cm)
     out *= 1.0 + 0.2 * np.sin(route.wheel_m / 0.05)
     # joint impacts and crackle where the wheel crosses them
-    t_of = lambda pos: np.interp(pos, route.wheel_m, np.arange(n))  # noqa: E731  (wheel_m is non-decreasing)
+    # (wheel_m is non-decreasing) the sample index as float64 once: np.interp would convert an int index of the
+    # whole recording on every call, which made an hour of audio take hours
+    sample_index = np.arange(n, dtype=np.float64)
+    t_of = lambda pos: np.interp(pos, route.wheel_m, sample_index)  # noqa: E731
     for seg in route.segments:
         lo, hi = max(seg.start_m, route.wheel_m[0]), min(seg.end_m, route.wheel_m[-1])
         if hi <= lo:
