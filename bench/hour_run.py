@@ -66,7 +66,9 @@ def main() -> None:
     print(f"| whole run (python -m terrain.train) | {wall:.0f} | {child_peak:,.0f} |")
     c = metrics["cluster"]
     print(f"cluster/nmi {c.get('nmi', float('nan')):.1f}, sequences {c.get('n_sequences', '?')}, "
-          f"sequence ceiling {c.get('sequence_ceiling_nmi', float('nan')):.1f}")
+          f"sequence ceiling {c.get('sequence_ceiling_nmi', float('nan')):.1f}, visual share of eq. 3 "
+          f"{c.get('switch_visual_share', float('nan')):.2f}; same-latent baselines: "
+          + ", ".join(f"{k[4:]} {v:.1f}" for k, v in c.items() if k.startswith("nmi_")))
 
 
 if __name__ == "__main__":
