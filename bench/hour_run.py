@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -34,13 +33,17 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=2)
     ap.add_argument("--keep", type=Path, default=None, help="work here (kept) instead of a temp dir")
     args = ap.parse_args()
-    from terrain.synthetic import generate_scene
 
     n_frames = int(round(args.minutes * 60 * 30))
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)
         t = time.perf_counter()
-        scene = generate_scene(work / "scene" / "GHC_hour", "GHC", seed=0, frames={"train": n_frames, "test": 300})
+        scene = work / "scene" / "GHC_hour"
+        # in its own process: the generator holds the hour's audio and route in memory, and a process started
+        # from this one must not look as if it had
+        subprocess.run([sys.executable, "-c", "import sys; from terrain.synthetic import generate_scene; "
+                        f"generate_scene(sys.argv[1], 'GHC', seed=0, frames={{'train': {n_frames}, 'test': 300}})",
+                        str(scene)], cwd=ROOT, check=True, stderr=subprocess.DEVNULL)
         generate_s = time.perf_counter() - t
         # a fresh run directory and feature cache each time, also in a kept --keep dir: features measured cold
         run = work / "runs" / time.strftime("%Y%m%d-%H%M%S")
@@ -51,7 +54,6 @@ def main() -> None:
         t = time.perf_counter()
         subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t
-        child_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         metrics = json.loads((run / "out" / "metrics.json").read_text())
     timings, peaks = metrics["timings"], metrics["peak_rss_mib"]
     print(f"train split: {metrics['n_train_frames']:,} frames ({metrics['n_train_frames'] / 30 / 60:.1f} min at "
@@ -63,7 +65,7 @@ def main() -> None:
     print(f"| representation (VAE training) | {timings['representation_s']:.0f} | – |")
     print(f"| pseudo labels (encode + cluster + baselines) | {timings['clustering_s']:.0f} | "
           f"{peaks['representation']:,.0f} |")
-    print(f"| whole run (python -m terrain.train) | {wall:.0f} | {child_peak:,.0f} |")
+    print(f"| whole run (python -m terrain.train) | {wall:.0f} | {max(peaks.values()):,.0f} |")
     c = metrics["cluster"]
     print(f"cluster/nmi {c.get('nmi', float('nan')):.1f}, sequences {c.get('n_sequences', '?')}, "
           f"sequence ceiling {c.get('sequence_ceiling_nmi', float('nan')):.1f}, visual share of eq. 3 "

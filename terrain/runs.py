@@ -23,13 +23,22 @@ RUN_FILE = "run.json"
 
 
 def peak_rss_mib() -> float:
-    """This process's peak resident memory so far, in MiB (pages of memory-mapped caches it touched count too)."""
+    """This process's peak resident memory so far, in MiB (pages of memory-mapped caches it touched count too).
+
+    Linux: VmHWM of /proc/self/status, which starts afresh with the program; getrusage's ru_maxrss would carry
+    over the peak of a parent it was forked from (a launcher that had generated a scene, say)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024  # kB
+    except (OSError, ValueError, IndexError):
+        pass
     try:
         import resource
     except ImportError:  # not a Unix
         return float("nan")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 2**20 if sys.platform == "darwin" else peak / 1024  # bytes on macOS, KiB on Linux
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024  # bytes on macOS, KiB elsewhere
 
 
 def read_run(run_dir: str | Path) -> dict | None:

@@ -518,3 +518,17 @@ def test_predict_help_lists_only_its_own_keys():
     assert out.returncode == 0 and "ckpt_path: ???" in out.stdout
     assert "scene:" not in out.stdout and "Configuration groups" not in out.stdout
 
+
+
+def test_peak_memory_is_this_programs_not_its_parents(tmp_path):
+    """A run started by a process that once held a lot (a launcher that generated an hour of scene) reports its
+    own peak: getrusage's ru_maxrss would have carried the parent's over into the child."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, subprocess, sys; a = np.ones(400 * 2**20 // 8); a += 1; "
+            "print(subprocess.run([sys.executable, '-c', 'from terrain.runs import peak_rss_mib; "
+            "print(peak_rss_mib())'], capture_output=True, text=True, check=True).stdout)")
+    child_peak = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                      check=True).stdout.strip())
+    assert 0 < child_peak < 300  # the child imported little; the parent held 400 MiB
