@@ -48,6 +48,7 @@ from terrain.datamodules.scene import (
     iter_frames,
     AUDIO_BLOCK,
     open_audio,
+    read_clipped,
     read_labels,
     video_source,
 )
@@ -146,11 +147,7 @@ class _ArrayAudio:
         self.rate, self.n_samples = int(rate), len(self.mono)
 
     def read(self, start: int, stop: int) -> np.ndarray:
-        out = np.zeros(max(stop - start, 0), dtype=np.float32)
-        lo, hi = max(start, 0), min(stop, self.n_samples)
-        if hi > lo:
-            out[lo - start:hi - start] = self.mono[lo:hi]
-        return out
+        return read_clipped(self.n_samples, start, stop, lambda lo, hi: self.mono[lo:hi])
 
 
 class _FeatureSignal:

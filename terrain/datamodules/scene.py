@@ -238,17 +238,26 @@ class AudioFile:
     channels: int
 
     def read(self, start: int, stop: int) -> np.ndarray:
-        out = np.zeros(max(stop - start, 0), dtype=np.float32)
-        lo, hi = max(start, 0), min(stop, self.n_samples)
-        if hi > lo:
-            with sf.SoundFile(str(self.path)) as f:
-                f.seek(lo)
-                data = f.read(hi - lo, dtype="float32", always_2d=True)
-            if len(data) != hi - lo:
-                raise SceneFormatError(f"{self.path}: holds {lo + len(data)} readable samples, its header says "
-                                       f"{self.n_samples} (a truncated file?)")
-            out[lo - start:hi - start] = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
-        return out
+        return read_clipped(self.n_samples, start, stop, self._mono)
+
+    def _mono(self, lo: int, hi: int) -> np.ndarray:
+        with sf.SoundFile(str(self.path)) as f:
+            f.seek(lo)
+            data = f.read(hi - lo, dtype="float32", always_2d=True)
+        if len(data) != hi - lo:
+            raise SceneFormatError(f"{self.path}: holds {lo + len(data)} readable samples, its header says "
+                                   f"{self.n_samples} (a truncated file?)")
+        return data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
+
+
+def read_clipped(n_samples: int, start: int, stop: int, fetch) -> np.ndarray:
+    """Samples ``start:stop`` of a signal of ``n_samples`` as float32, zeros outside it; ``fetch(lo, hi)`` gives
+    the samples inside (0 <= lo < hi <= n_samples)."""
+    out = np.zeros(max(stop - start, 0), dtype=np.float32)
+    lo, hi = max(start, 0), min(stop, n_samples)
+    if hi > lo:
+        out[lo - start:hi - start] = fetch(lo, hi)
+    return out
 
 
 AUDIO_BLOCK = 1 << 20  # samples per read: what audio ever takes in memory, whatever the recording's length
