@@ -1,6 +1,6 @@
 """Score clustering variants on the latents of finished runs, without retraining (how ours_plus was chosen).
 
-    .venv/bin/python bench/select_variant.py <run or multirun dir> [...]
+    .venv/bin/python bench/select_variant.py <run or multirun dir> [...] [--only NAME_PREFIX ...]
 
 For every run below the given directories (each with checkpoints/representation.ckpt and .hydra/config.yaml of
 an AudioVisualVAE experiment and its metrics.json), encodes the train split once and prints the NMI of each candidate in CANDIDATES,
@@ -9,6 +9,7 @@ per run and averaged. Use it on development scenes (e.g. scene.synthetic.seed=1)
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import sys
@@ -33,10 +34,16 @@ for scale in ("median", "zscore"):
     CANDIDATES[f"{scale} x3 lag joint anchor30"] = {**base, "proposal": "audio_visual", "anchor_frames": 30}
 CANDIDATES["median x3 lag anchor30"] = {"scale": "median", "components_per_cluster": 3, "n_init": 3,
                                         "lag_frames": "auto", "anchor_frames": 30}
+# outliers do not take clusters: a cluster must hold a share of the frames (issue 8, point 3)
+for per in (1, 3, 6):
+    for share in (0.03, 0.05, 0.1):
+        CANDIDATES[f"median x{per} share{share}"] = {"scale": "median", "components_per_cluster": per,
+                                                    "n_init": 1 if per == 1 else 3, "min_cluster_share": share}
 
 
-def main(roots: list[str]) -> None:
-    scores: dict[str, list[float]] = {name: [] for name in CANDIDATES}
+def main(roots: list[str], only: list[str] | None = None) -> None:
+    candidates = {n: p for n, p in CANDIDATES.items() if not only or any(n.startswith(o) for o in only)}
+    scores: dict[str, list[float]] = {name: [] for name in candidates}
     for root in roots:
         for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
             run = ckpt.parent.parent
@@ -47,13 +54,13 @@ def main(roots: list[str]) -> None:
             features = encode_split(model, dm, "train")
             k = dm.num_classes
             row = []
-            for name, params in CANDIDATES.items():
+            for name, params in candidates.items():
                 fitted = FeatureSwitchingClustering(k, random_state=int(cfg.seed), **params).fit(features)
                 scores[name].append(nmi(dm.labels("train"), fitted.labels_))
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
                 row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
                            f"{f', lag {fitted.lag_frames_}' if params.get('lag_frames') == 'auto' else ''})")
-            print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(CANDIDATES, row)),
+            print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
                   flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")
     for name, values in scores.items():
@@ -61,4 +68,8 @@ def main(roots: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    ap.add_argument("--only", nargs="+", default=None, help="candidates whose names start with one of these")
+    args = ap.parse_args()
+    main(args.roots, args.only)

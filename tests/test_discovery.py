@@ -139,3 +139,45 @@ def test_joint_proposal_keeps_a_structureless_audio_from_cutting_the_sequences()
     assert sequence_ceiling_nmi(truth, audio_only.sequence_ids_) < sequence_ceiling_nmi(truth, joint.sequence_ids_) - 25
     with pytest.raises(ValueError, match="proposal must be one of"):
         FeatureSwitchingClustering(3, proposal="visual_only").fit(feats)
+
+
+def test_an_outlier_stretch_does_not_take_a_cluster_under_a_share_bound():
+    """A stretch that both modalities place far from every terrain (wheel stopped, feet in view) is merged last by
+    average linkage, so with K = 2 it takes one of the two clusters and the terrains share the other (NMI ~0).
+    With min_cluster_share it holds too little of the frames to be a cluster and joins its nearest one."""
+    rng = np.random.default_rng(0)
+    truth = np.repeat([0, 1, 0, 1, 0, 1], 150)
+    za = np.array([[0.0, 0.0], [3.0, 0.0]])[truth] + rng.normal(0, 0.3, (len(truth), 2))
+    zv = np.array([[0.0, 3.0], [3.0, 0.0]])[truth] + rng.normal(0, 0.3, (len(truth), 2))
+    odd = slice(200, 240)  # 40 frames inside the second stretch of terrain 0 (4 % of the frames)
+    za[odd] += 25.0
+    zv[odd] -= 25.0
+    X = {"audio": za, "visual": zv}
+    kw = dict(scale="median", components_per_cluster=2, n_init=3)  # over-segmented: the sequences are pure
+    plain = FeatureSwitchingClustering(2, **kw).fit(X)
+    assert sequence_ceiling_nmi(truth, plain.sequence_ids_) == pytest.approx(100.0)
+    assert nmi(truth, plain.labels_) < 20 and np.bincount(plain.labels_).min() <= 40
+    bounded = FeatureSwitchingClustering(2, **kw, min_cluster_share=0.1).fit(X)
+    assert bounded.n_clusters_ == 2 and nmi(truth, bounded.labels_) > 80
+    clean = np.ones(len(truth), bool)
+    clean[odd] = False
+    assert nmi(truth[clean], bounded.labels_[clean]) == pytest.approx(100.0)
+    with pytest.raises(ValueError, match=r"min_cluster_share must be in \[0, 1\), got 1.5"):
+        FeatureSwitchingClustering(2, min_cluster_share=1.5).fit(X)
+
+
+def test_share_bound_keeps_the_heaviest_clusters_of_the_coarsest_cut_that_has_them():
+    from terrain.clustering.agglomerative import agglomerate
+
+    # three tight groups of 10, 10 and 1 items: K = 2 without a bound splits off the single item
+    rng = np.random.default_rng(1)
+    pts = np.r_[rng.normal(0, 0.1, 10), rng.normal(5, 0.1, 10), [30.0]][:, None]
+    D = np.abs(pts - pts.T)
+    assert np.bincount(agglomerate(D, 2)).tolist() in ([20, 1], [1, 20])
+    labels = agglomerate(D, 2, weights=np.ones(21), min_cluster_share=0.2)
+    assert sorted(np.bincount(labels).tolist()) == [10, 11] and labels[20] == labels[10]  # joins the nearer group
+    # weights are frames: no cut has two clusters of 20 % when one item outweighs the rest: the cut at K
+    heavy = agglomerate(D, 2, weights=np.r_[np.ones(20), [100.0]], min_cluster_share=0.2)
+    assert len(set(heavy[:20])) == 1 and heavy[20] != heavy[0]
+    auto = agglomerate(D, "auto", weights=np.ones(21), min_cluster_share=0.2)
+    assert 1 not in np.bincount(auto).tolist()

@@ -238,3 +238,21 @@ def test_unlabelled_train_split_runs_and_says_why_nothing_is_scored(tmp_path, ti
     assert np.isnan(value) and "nmi" not in metrics["cluster"] and "test" not in metrics
     assert "the train split has no labels.csv, so no map from clusters to class names" in caplog.text
     assert "optimized_metric cluster/nmi is not in metrics.json" in caplog.text
+
+
+def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
+    """The factory gets the fit's optimiser steps (a per-epoch count would leave OneCycleLR's annealing unfinished
+    or raise when stepped past it) and Lightning steps it every batch, not every epoch."""
+    from functools import partial
+    from types import SimpleNamespace
+
+    from terrain.models import TerrainClassifier
+
+    model = TerrainClassifier(2, backbone="resnet18",
+                              scheduler=partial(torch.optim.lr_scheduler.OneCycleLR, max_lr=1e-3))
+    model._trainer = SimpleNamespace(estimated_stepping_batches=12)
+    config = model.configure_optimizers()
+    scheduler = config["lr_scheduler"]["scheduler"]
+    assert config["lr_scheduler"]["interval"] == "step" and scheduler.total_steps == 12
+    assert scheduler.optimizer is config["optimizer"]
+    assert isinstance(TerrainClassifier(2, backbone="resnet18").configure_optimizers(), torch.optim.AdamW)

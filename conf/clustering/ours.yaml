@@ -16,5 +16,6 @@ lag_frames: 0            # audio frame t + lag pairs with camera frame t; "auto"
 max_lag_frames: 90
 min_sequence_frames: 1   # EM runs shorter than this are merged into a neighbour (1 = off)
 anchor_frames: 0         # sequences shorter than this join the nearest long one after clustering (0 = off)
+min_cluster_share: 0.0   # no cluster below this share of the frames: the tree is cut finer, light clusters join (0 = off)
 max_clusters: 10
 random_state: ${seed}

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.cluster.hierarchy import fcluster
+from scipy.cluster.hierarchy import linkage as linkage_tree
+from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
 
 LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
@@ -33,12 +36,19 @@ def weighted_silhouette(D: np.ndarray, labels: np.ndarray, weights: np.ndarray) 
     return float((s * w).sum() / w.sum())
 
 
-def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None, max_clusters: int = 10) -> np.ndarray:
+def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None, max_clusters: int = 10,
+                min_cluster_share: float = 0.0) -> np.ndarray:
     """Cluster labels 0..K-1 for the items of a symmetric distance matrix.
 
     ``n_clusters="auto"``: K in 2..max_clusters maximising the silhouette of the items weighted by ``weights``
     (frame counts). Silhouette needs no distribution model and works on any dissimilarity, which the min() of
     eq. 3 is (it is not a metric).
+
+    ``min_cluster_share`` > 0: no cluster may hold less than that share of the total weight. The tree is cut
+    finer (K, K+1, ... clusters) until K clusters reach the share; those K are the clusters, and every item of
+    the lighter ones joins the kept cluster it is closest to on average. An outlier far from everything (a
+    stop, a stretch of chatter) is merged last by any linkage, so cutting at K would give it a cluster of its
+    own. See :func:`share_bounded_labels`.
     """
     D = np.asarray(D, dtype=np.float64)
     if D.ndim != 2 or D.shape[0] != D.shape[1]:
@@ -49,19 +59,55 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
         raise ValueError(f"linkage must be one of {LINKAGES}, got {linkage!r}")
     n = len(D)
     weights = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
+    if not 0.0 <= min_cluster_share < 1.0:
+        raise ValueError(f"min_cluster_share must be in [0, 1), got {min_cluster_share!r}")
     if n == 1:
         return np.zeros(1, dtype=np.int64)
-    if n_clusters == "auto":
-        best, best_score = None, -np.inf
+    if n_clusters == "auto":  # with a share bound, only the K for which it can hold
+        best, best_score = np.zeros(n, dtype=np.int64), -np.inf
         for k in range(2, min(max_clusters, n - 1) + 1):
-            labels = _fit(D, k, linkage)
-            score = weighted_silhouette(D, labels, weights)
+            labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share) if min_cluster_share > 0 \
+                else _fit(D, k, linkage)
+            score = weighted_silhouette(D, labels, weights) if labels is not None else -np.inf
             if score > best_score:
                 best, best_score = labels, score
-        return best if best is not None else np.zeros(n, dtype=np.int64)
+        return best
     if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 1:
         raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
-    return _fit(D, min(int(n_clusters), n), linkage)
+    k = min(int(n_clusters), n)
+    labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share) if min_cluster_share > 0 and k > 1 \
+        else None
+    return labels if labels is not None else _fit(D, k, linkage)
+
+
+def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarray,
+                         min_share: float) -> np.ndarray | None:
+    """K clusters from the coarsest cut of the linkage tree at which K clusters each hold >= ``min_share`` of the
+    weight (None if no cut has them; :func:`agglomerate` then cuts at K); the K heaviest clusters of that cut are
+    kept, and the items of the others join the kept cluster with the least mean distance to them.
+
+    >>> D = np.array([[0, 1, 9, 9, 20], [1, 0, 9, 9, 20], [9, 9, 0, 1, 15], [9, 9, 1, 0, 15], [20, 20, 15, 15, 0.]])
+    >>> agglomerate(D, 2).tolist()  # the far item takes a cluster by itself
+    [0, 0, 0, 0, 1]
+    >>> share_bounded_labels(D, 2, "average", np.ones(5), 0.3).tolist()
+    [0, 0, 1, 1, 1]
+    """
+    tree = linkage_tree(squareform(D, checks=False), method=linkage)
+    total = weights.sum()
+    for cut in range(k, len(D) + 1):
+        labels = fcluster(tree, cut, criterion="maxclust") - 1
+        mass = np.bincount(labels, weights=weights)
+        if (mass >= min_share * total).sum() >= k:
+            break
+    else:  # no cut has K clusters that heavy (K x share > 1, or one item outweighs the rest)
+        return None
+    kept = np.argsort(-mass, kind="stable")[:k]
+    kept.sort()  # clusters numbered in the tree's order, as the unbounded cut's
+    mean_distance = np.stack([D[:, labels == c].mean(1) for c in kept], axis=1)
+    out = np.searchsorted(kept, labels)
+    light = ~np.isin(labels, kept)
+    out[light] = mean_distance[light].argmin(1)
+    return out.astype(np.int64)
 
 
 def _fit(D: np.ndarray, k: int, linkage: str) -> np.ndarray:

@@ -120,6 +120,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative step; shorter
         ones (stops, chatter, flicker) join the cluster they are closest to on average, so that an outlier
         sequence cannot take a cluster of its own.
+    min_cluster_share : float
+        > 0 (not in the paper): no cluster may hold less than this share of the frames; the linkage tree is cut
+        finer until n_clusters clusters reach it, and the lighter ones join the nearest of those
+        (terrain.clustering.agglomerative). Unlike ``anchor_frames`` it also catches a group of outlier sequences.
     lag_frames : int or "auto"
         (not in the paper) Audio frame t + lag is paired with camera frame t before sequences are found: the
         microphone hears the floor the camera saw lag frames earlier. "auto" estimates it (terrain.clustering.lag).
@@ -163,7 +167,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
-                 min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
+                 min_sequence_frames: int = 1, anchor_frames: int = 0, min_cluster_share: float = 0.0,
+                 components_per_cluster: int = 1,
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0):
         self.n_clusters = n_clusters
@@ -180,6 +185,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.scale = scale
         self.min_sequence_frames = min_sequence_frames
         self.anchor_frames = anchor_frames
+        self.min_cluster_share = min_cluster_share
         self.max_clusters = max_clusters
         self.random_state = random_state
 
@@ -251,7 +257,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.visual_share_ = distance.visual_share()
         ia = np.flatnonzero(anchors)
         labels = np.empty(len(counts), dtype=np.int64)
-        labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters)
+        labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters,
+                                 self.min_cluster_share)
         rest = np.flatnonzero(~anchors)
         ks = np.unique(labels[ia])
         for start in range(0, len(rest), 1024):  # the others join the cluster they are closest to on average

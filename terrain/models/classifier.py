@@ -31,6 +31,10 @@ class TerrainClassifier(L.LightningModule):
     without them outputs are ``cluster k``. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
     the checkpoint, so that predict prepares camera frames exactly as training did.
 
+    ``optimizer`` and ``scheduler`` are partials (Hydra ``_partial_``): ``optimizer(params)`` and
+    ``scheduler(optimizer, total_steps=N)`` with N the fit's optimiser steps (``OneCycleLR`` takes exactly that),
+    stepped every batch; no scheduler = a constant learning rate.
+
     The test (the paper's Table III) is ``trainer.test``: torchmetrics accumulate over the test split (synced
     across DDP ranks), ``test/accuracy``, ``test/macro_f1`` and ``test/nmi`` are logged, and ``test_scores``
     holds those plus per-class precision / recall / F1 / support and the confusion matrix, all in percent.
@@ -39,7 +43,9 @@ class TerrainClassifier(L.LightningModule):
     stage = "classifier"  # which data.frame_stride entry the DataModule uses while this module is fitted
 
     def __init__(self, num_classes: int, backbone: str = "resnet50", weights_path: str | None = None,
-                 optimizer: Callable[..., torch.optim.Optimizer] | None = None, label_key: str = "pseudo_label",
+                 optimizer: Callable[..., torch.optim.Optimizer] | None = None,
+                 scheduler: Callable[..., torch.optim.lr_scheduler.LRScheduler] | None = None,
+                 label_key: str = "pseudo_label",
                  augment: bool = True, class_names: Sequence[str] | None = None,
                  cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None):
         super().__init__()
@@ -48,10 +54,11 @@ class TerrainClassifier(L.LightningModule):
                     not all(0 <= c < len(class_names) for c in cluster_to_class):
                 raise ValueError(f"cluster_to_class must give each of the {num_classes} outputs a class index into "
                                  f"class_names, got {cluster_to_class!r} for {class_names!r}")
-        self.save_hyperparameters(ignore=["optimizer"])
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         # channels_last: the convolutions' fast layout on CPUs (oneDNN) and tensor cores (measured in BENCHMARKS.md)
         self.net = build_resnet(backbone, num_classes, weights_path).to(memory_format=torch.channels_last)
         self.optimizer_factory = optimizer or partial(torch.optim.AdamW, lr=1e-3, weight_decay=1e-4)
+        self.scheduler_factory = scheduler
         self.test_scores: dict | None = None
         if cluster_to_class is not None:
             self.register_buffer("class_of_cluster", torch.tensor(list(cluster_to_class), dtype=torch.long),
@@ -132,4 +139,9 @@ class TerrainClassifier(L.LightningModule):
         return {"index": batch["index"], "probs": F.softmax(self(batch["image"]), dim=1)}
 
     def configure_optimizers(self):
-        return self.optimizer_factory(self.parameters())
+        optimizer = self.optimizer_factory(self.parameters())
+        if self.scheduler_factory is None:
+            return optimizer
+        # stepped every batch over the whole fit (e.g. OneCycleLR): the factory is given the fit's step count
+        scheduler = self.scheduler_factory(optimizer, total_steps=int(self.trainer.estimated_stepping_batches))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

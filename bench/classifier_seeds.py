@@ -1,0 +1,96 @@
+"""Test accuracy of the camera-only classifier over its own training noise, on fixed pseudo labels.
+
+    .venv/bin/python bench/classifier_seeds.py RUN_DIR --seeds 0 1 2 3 \
+        --variant "constant=" --variant "onecycle=+model.classifier.scheduler=..." ...
+
+RUN_DIR is a finished `terrain.train` run (its metrics.json and checkpoints/pseudo_labels.npz; run it with
+`stages.classifier.max_epochs=0` to get pseudo labels only; `--epochs` sets the classifier's). Each variant is `name=override,override,...` on the
+run's own configuration (dotlist, `+key=` adds a key). For every classifier seed, every variant is fitted and
+tested with the same seed (same initial weights where the architecture is the same, same batches), so variants
+are compared pair by pair: the table gives each fit and, per variant, the mean, the spread and the paired
+difference from the first variant. Runs one fit at a time in this process; nothing else should run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from terrain.callbacks import PseudoLabels
+from terrain.train import make_trainer, stage_seed
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    name, _, overrides = text.partition("=")
+    return name, [o for o in overrides.split(",") if o] if overrides else []
+
+
+def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
+    dm = instantiate(cfg.data, progress=False)
+    dm.prepare_data()
+    dm.setup()
+    L.seed_everything(stage_seed(seed, "classifier"), workers=True, verbose=False)
+    dm.install_pseudo_labels(result.labels)
+    classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
+                             class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
+                             preprocessing=dm.preprocessing.to_dict())
+    t = time.perf_counter()
+    make_trainer(cfg, "classifier", []).fit(classifier, datamodule=dm)
+    fit_s = time.perf_counter() - t
+    make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
+    return {"accuracy": classifier.test_scores["accuracy"], "macro_f1": classifier.test_scores["macro_f1"],
+            "fit_s": fit_s}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--epochs", type=int, default=4, help="stages.classifier.max_epochs (the run may have had 0)")
+    ap.add_argument("--variant", action="append", default=[], help="name=override,override (first = reference)")
+    args = ap.parse_args()
+    variants = dict(parse_variant(v) for v in args.variant) or {"config": []}
+    base = OmegaConf.create(json.loads((args.run / "metrics.json").read_text())["config"])  # resolved at run time
+    result = PseudoLabels.load(args.run / "checkpoints" / "pseudo_labels.npz")
+    print(f"run {args.run}: {base.data.scene.name}, run seed {base.seed}, {len(result.labels)} train frames, "
+          f"pseudo labels' mapped accuracy {result.metrics.get('mapped_accuracy', float('nan')):.1f} %, "
+          f"torch threads {torch.get_num_threads()}", flush=True)
+    rows: dict[str, dict[int, dict]] = {name: {} for name in variants}
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in args.seeds:
+            for name, overrides in variants.items():
+                cfg = OmegaConf.merge(base, OmegaConf.from_dotlist([o.lstrip("+") for o in overrides]))
+                cfg.paths.output_dir = tmp
+                cfg.stages.classifier.max_epochs = args.epochs
+                cfg.save_checkpoints = False
+                cfg.logger = None
+                cfg.trainer.enable_progress_bar = False
+                rows[name][seed] = fit_and_test(cfg, result, seed)
+                print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
+    print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
+          + " | mean ± sd | paired diff. mean ± sd | fit s (median) |")
+    print("|---|---|" + "---|" * (len(args.seeds) + 3))
+    reference = next(iter(variants))
+    for name, overrides in variants.items():
+        acc = [rows[name][s]["accuracy"] for s in args.seeds]
+        diff = [a - rows[reference][s]["accuracy"] for a, s in zip(acc, args.seeds)]
+        spread = statistics.stdev(acc) if len(acc) > 1 else float("nan")
+        dspread = statistics.stdev(diff) if len(diff) > 1 else float("nan")
+        print(f"| {name} | `{' '.join(overrides) or '(run config)'}` | " + " | ".join(f"{a:.1f}" for a in acc)
+              + f" | {np.mean(acc):.1f} ± {spread:.1f} | "
+              + ("—" if name == reference else f"{np.mean(diff):+.1f} ± {dspread:.1f}")
+              + f" | {statistics.median(rows[name][s]['fit_s'] for s in args.seeds):.0f} |")
+
+
+if __name__ == "__main__":
+    main()
