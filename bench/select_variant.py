@@ -1,6 +1,6 @@
 """Score clustering variants on the latents of finished runs, without retraining (how ours_plus was chosen).
 
-    .venv/bin/python bench/select_variant.py <run or multirun dir> [...] [--only NAME_PREFIX ...]
+    .venv/bin/python bench/select_variant.py <run or multirun dir> [...] [--only NAME ...]
 
 For every run below the given directories (each with checkpoints/representation.ckpt and .hydra/config.yaml of
 an AudioVisualVAE experiment and its metrics.json), encodes the train split once and prints the NMI of each candidate in CANDIDATES,
@@ -39,11 +39,18 @@ for per in (1, 3, 6):
     for share in (0.03, 0.05, 0.1):
         CANDIDATES[f"median x{per} share{share}"] = {"scale": "median", "components_per_cluster": per,
                                                     "n_init": 1 if per == 1 else 3, "min_cluster_share": share}
+        CANDIDATES[f"median x{per} joint share{share}"] = {**CANDIDATES[f"median x{per} share{share}"],
+                                                          "proposal": "audio_visual"}
 
 
 def main(roots: list[str], only: list[str] | None = None) -> None:
-    candidates = {n: p for n, p in CANDIDATES.items() if not only or any(n.startswith(o) for o in only)}
+    unknown = sorted(set(only or ()) - set(CANDIDATES))
+    if unknown:
+        raise SystemExit(f"unknown candidates {unknown}; known: {list(CANDIDATES)}")
+    candidates = {n: p for n, p in CANDIDATES.items() if not only or n in only}
     scores: dict[str, list[float]] = {name: [] for name in candidates}
+    # per scene, over the runs' seeds: each candidate and the run's own logged baselines ("name@run")
+    per_scene: dict[str, dict[str, list[float]]] = {}
     for root in roots:
         for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
             run = ckpt.parent.parent
@@ -54,9 +61,15 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
             features = encode_split(model, dm, "train")
             k = dm.num_classes
             row = []
+            logged = json.loads((run / "metrics.json").read_text())["cluster"]
+            scene = per_scene.setdefault(dm.scene.name, {})
+            for key, value in logged.items():
+                if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
+                    scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
             for name, params in candidates.items():
                 fitted = FeatureSwitchingClustering(k, random_state=int(cfg.seed), **params).fit(features)
                 scores[name].append(nmi(dm.labels("train"), fitted.labels_))
+                scene.setdefault(name, []).append(scores[name][-1])
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
                 row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
                            f"{f', lag {fitted.lag_frames_}' if params.get('lag_frames') == 'auto' else ''})")
@@ -65,11 +78,22 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")
     for name, values in scores.items():
         print(f"| {name} | {statistics.fmean(values):.1f} | {min(values):.1f} | {len(values)} |")
+    scenes = list(per_scene)
+    rows = sorted({r for s in per_scene.values() for r in s}, key=lambda r: (r not in candidates, r))
+    print("\nPer scene, mean ± sd (n-1) over the runs' seeds (`nmi@run` is the run's own clustering, `name@run` its "
+          "logged baselines):\n\n| method | " + " | ".join(scenes) + " | total |\n|---|" + "---|" * (len(scenes) + 1))
+    for r in rows:
+        cells, means = [], []
+        for sc in scenes:
+            v = per_scene[sc].get(r, [])
+            means.append(statistics.fmean(v) if v else float("nan"))
+            cells.append("–" if not v else f"{means[-1]:.1f}" + (f" ± {statistics.stdev(v):.1f}" if len(v) > 1 else ""))
+        print(f"| {r} | " + " | ".join(cells) + f" | {statistics.fmean(means):.1f} |")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
-    ap.add_argument("--only", nargs="+", default=None, help="candidates whose names start with one of these")
+    ap.add_argument("--only", nargs="+", default=None, help="candidate names (default: all)")
     args = ap.parse_args()
     main(args.roots, args.only)
