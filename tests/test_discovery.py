@@ -181,3 +181,31 @@ def test_share_bound_keeps_the_heaviest_clusters_of_the_coarsest_cut_that_has_th
     assert len(set(heavy[:20])) == 1 and heavy[20] != heavy[0]
     auto = agglomerate(D, "auto", weights=np.ones(21), min_cluster_share=0.2)
     assert 1 not in np.bincount(auto).tolist()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
+    """Audio without terrain information (smooth noise, as MFCCs of overlapping 2.8 s windows are): the shipped
+    ours_plus (from conf/train.yaml, the same as experiment=ours_plus) stays within 5 NMI of visual-only EM, while
+    the paper's audio-proposed sequences cut across terrains and cost ours 25+ NMI."""
+    from pathlib import Path
+
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+    from scipy.ndimage import uniform_filter1d
+
+    from terrain.clustering import FrameClustering
+
+    rng = np.random.default_rng(seed)
+    truth = np.repeat(rng.integers(0, 3, 30), rng.integers(40, 120, 30))
+    zv = 3.0 * np.eye(3)[truth] + rng.normal(0, 0.6, (len(truth), 3))
+    za = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    X = {"audio": za / za.std(0), "visual": zv}
+    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
+    conf.seed = seed
+    plus = instantiate(conf.baselines.ours_plus, n_clusters=3).fit(X)
+    ours = instantiate(OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "clustering" / "ours.yaml"),
+                       n_clusters=3, random_state=seed).fit(X)  # experiment=ours's clustering
+    visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
+    assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
+    assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25
