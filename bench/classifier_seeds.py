@@ -1,14 +1,15 @@
 """Test accuracy of the camera-only classifier over its own training noise, on fixed pseudo labels.
 
-    .venv/bin/python bench/classifier_seeds.py RUN_DIR --seeds 0 1 2 3 \
-        --variant "constant=" --variant "onecycle=+model.classifier.scheduler=..." ...
+    .venv/bin/python bench/classifier_seeds.py RUN_DIR --seeds 0 1 2 \
+        --variant "onecycle=" --variant "constant=model.classifier.scheduler=null" ...
 
 RUN_DIR is a finished `terrain.train` run (its metrics.json and checkpoints/pseudo_labels.npz; run it with
-`stages.classifier.max_epochs=0` to get pseudo labels only; `--epochs` sets the classifier's). Each variant is `name=override,override,...` on the
-run's own configuration (dotlist, `+key=` adds a key). For every classifier seed, every variant is fitted and
-tested with the same seed (same initial weights where the architecture is the same, same batches), so variants
-are compared pair by pair: the table gives each fit and, per variant, the mean, the spread and the paired
-difference from the first variant. Runs one fit at a time in this process; nothing else should run.
+`stages.classifier.max_epochs=0` to get pseudo labels only; `--epochs` sets the classifier's). Each variant is
+`name=override,override,...` on the run's own configuration (dotlist; `+key=` adds a key). For every classifier
+seed, every variant is fitted and tested with the same seed (same initial weights where the architecture is the
+same, same batches), so variants are compared pair by pair: the table gives each fit and, per variant, the mean,
+the spread and the paired difference from the first variant. The score is on the run's test split: choose with it
+on development runs. Runs one fit at a time in this process; nothing else should run.
 """
 
 from __future__ import annotations

@@ -81,7 +81,7 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
     scenes = list(per_scene)
     rows = sorted({r for s in per_scene.values() for r in s}, key=lambda r: (r not in candidates, r))
     print("\nPer scene, mean ± sd (n-1) over the runs' seeds (`nmi@run` is the run's own clustering, `name@run` its "
-          "logged baselines):\n\n| method | " + " | ".join(scenes) + " | total |\n|---|" + "---|" * (len(scenes) + 1))
+          "logged baselines); total = the mean of the scene means (nan where a scene lacks the row):\n\n| method | " + " | ".join(scenes) + " | total |\n|---|" + "---|" * (len(scenes) + 1))
     for r in rows:
         cells, means = [], []
         for sc in scenes:

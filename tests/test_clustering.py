@@ -140,6 +140,7 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(scale="whiten"), "scale must be one of"),
     (FeatureSwitchingClustering(lag_frames=-1), "lag_frames must be a non-negative int or 'auto'"),
     (FeatureSwitchingClustering(n_init=0), "n_init must be a positive int"),
+    (FeatureSwitchingClustering(min_cluster_share=1.0), r"min_cluster_share must be in \[0, 1\), got 1.0"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])

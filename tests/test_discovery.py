@@ -149,7 +149,7 @@ def test_an_outlier_stretch_does_not_take_a_cluster_under_a_share_bound():
     truth = np.repeat([0, 1, 0, 1, 0, 1], 150)
     za = np.array([[0.0, 0.0], [3.0, 0.0]])[truth] + rng.normal(0, 0.3, (len(truth), 2))
     zv = np.array([[0.0, 3.0], [3.0, 0.0]])[truth] + rng.normal(0, 0.3, (len(truth), 2))
-    odd = slice(200, 240)  # 40 frames inside the second stretch of terrain 0 (4 % of the frames)
+    odd = slice(200, 240)  # 40 frames inside the first stretch of terrain 1 (4 % of the frames)
     za[odd] += 25.0
     zv[odd] -= 25.0
     X = {"audio": za, "visual": zv}
@@ -176,11 +176,19 @@ def test_share_bound_keeps_the_heaviest_clusters_of_the_coarsest_cut_that_has_th
     assert np.bincount(agglomerate(D, 2)).tolist() in ([20, 1], [1, 20])
     labels = agglomerate(D, 2, weights=np.ones(21), min_cluster_share=0.2)
     assert sorted(np.bincount(labels).tolist()) == [10, 11] and labels[20] == labels[10]  # joins the nearer group
-    # weights are frames: no cut has two clusters of 20 % when one item outweighs the rest: the cut at K
-    heavy = agglomerate(D, 2, weights=np.r_[np.ones(20), [100.0]], min_cluster_share=0.2)
+    # weights are frames: no cut has two clusters of 20 % when one item outweighs the rest: the cut at K, said
+    with pytest.warns(UserWarning, match=r"no cut of the tree has 2 clusters that heavy.*the plain cut at 2"):
+        heavy = agglomerate(D, 2, weights=np.r_[np.ones(20), [100.0]], min_cluster_share=0.2)
     assert len(set(heavy[:20])) == 1 and heavy[20] != heavy[0]
-    auto = agglomerate(D, "auto", weights=np.ones(21), min_cluster_share=0.2)
-    assert 1 not in np.bincount(auto).tolist()
+    auto = agglomerate(D, "auto", weights=np.ones(21), min_cluster_share=0.2)  # K = 3 would need the single item
+    assert sorted(np.bincount(auto).tolist()) == [10, 11]
+    with pytest.warns(UserWarning, match=r"no K in 2..10 gives clusters that heavy; one cluster"):
+        assert (agglomerate(D, "auto", weights=np.r_[np.ones(20), [100.0]], min_cluster_share=0.2) == 0).all()
+    # a cluster of exactly the share is heavy enough (0.07 x 100 is 7.000000000000001 in floating point): the
+    # far item joins the group of 7, instead of a warning and the plain cut [99, 1]
+    pts = np.r_[np.zeros(92), np.full(7, 10.0), [100.0]][:, None]
+    exact = agglomerate(np.abs(pts - pts.T), 2, min_cluster_share=0.07)
+    assert np.bincount(exact).tolist() == [92, 8]
 
 
 @pytest.mark.parametrize("seed", [0, 1])

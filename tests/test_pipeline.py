@@ -242,7 +242,8 @@ def test_unlabelled_train_split_runs_and_says_why_nothing_is_scored(tmp_path, ti
 
 def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
     """The factory gets the fit's optimiser steps (a per-epoch count would leave OneCycleLR's annealing unfinished
-    or raise when stepped past it) and Lightning steps it every batch, not every epoch."""
+    or raise when stepped past it) and asks Lightning to step it per optimiser step, not per epoch; a fit of
+    unknown length is refused with a message (the end-to-end runs fit with the default schedule)."""
     from functools import partial
     from types import SimpleNamespace
 
@@ -256,3 +257,6 @@ def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
     assert config["lr_scheduler"]["interval"] == "step" and scheduler.total_steps == 12
     assert scheduler.optimizer is config["optimizer"]
     assert isinstance(TerrainClassifier(2, backbone="resnet18").configure_optimizers(), torch.optim.AdamW)
+    model._trainer = SimpleNamespace(estimated_stepping_batches=float("inf"))
+    with pytest.raises(ValueError, match=r"scheduler needs a fit of known, positive length; Lightning estimates inf"):
+        model.configure_optimizers()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.cluster.hierarchy import fcluster
 from scipy.cluster.hierarchy import linkage as linkage_tree
@@ -64,27 +66,39 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
     if n == 1:
         return np.zeros(1, dtype=np.int64)
     if n_clusters == "auto":  # with a share bound, only the K for which it can hold
-        best, best_score = np.zeros(n, dtype=np.int64), -np.inf
+        best, best_score = None, -np.inf
         for k in range(2, min(max_clusters, n - 1) + 1):
             labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share) if min_cluster_share > 0 \
                 else _fit(D, k, linkage)
             score = weighted_silhouette(D, labels, weights) if labels is not None else -np.inf
             if score > best_score:
                 best, best_score = labels, score
-        return best
+        if best is None and min_cluster_share > 0 and n > 2:
+            warnings.warn(f"min_cluster_share={min_cluster_share}: no K in 2..{max_clusters} gives clusters that "
+                          "heavy; one cluster", UserWarning, stacklevel=2)
+        return best if best is not None else np.zeros(n, dtype=np.int64)
     if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 1:
         raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
     k = min(int(n_clusters), n)
-    labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share) if min_cluster_share > 0 and k > 1 \
-        else None
-    return labels if labels is not None else _fit(D, k, linkage)
+    if min_cluster_share == 0 or k == 1:
+        return _fit(D, k, linkage)
+    labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share)
+    if labels is None:
+        warnings.warn(f"min_cluster_share={min_cluster_share}: no cut of the tree has {k} clusters that heavy "
+                      f"({k} x {min_cluster_share} > 1, or a few items outweigh the rest); the plain cut at {k} "
+                      "is used and may have lighter clusters", UserWarning, stacklevel=2)
+        return _fit(D, k, linkage)
+    return labels
 
 
 def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarray,
                          min_share: float) -> np.ndarray | None:
     """K clusters from the coarsest cut of the linkage tree at which K clusters each hold >= ``min_share`` of the
-    weight (None if no cut has them; :func:`agglomerate` then cuts at K); the K heaviest clusters of that cut are
-    kept, and the items of the others join the kept cluster with the least mean distance to them.
+    weight, or None if no cut has them (:func:`agglomerate` then warns and cuts at K, or with ``"auto"`` skips
+    that K). The K heaviest clusters of that cut are kept, and the items of the others join the kept cluster with
+    the least (unweighted) mean distance to them. Clusters are numbered in scipy's tree order, which may differ
+    from the unbounded cut's numbering (scikit-learn's); the partitions are what matter. Where merge heights tie,
+    scipy's ``maxclust`` cut can have fewer clusters than asked; the search then goes on to finer cuts.
 
     >>> D = np.array([[0, 1, 9, 9, 20], [1, 0, 9, 9, 20], [9, 9, 0, 1, 15], [9, 9, 1, 0, 15], [20, 20, 15, 15, 0.]])
     >>> agglomerate(D, 2).tolist()  # the far item takes a cluster by itself
@@ -92,17 +106,19 @@ def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarra
     >>> share_bounded_labels(D, 2, "average", np.ones(5), 0.3).tolist()
     [0, 0, 1, 1, 1]
     """
+    weights = np.asarray(weights, dtype=np.float64)
+    if k * min_share > 1:
+        return None
     tree = linkage_tree(squareform(D, checks=False), method=linkage)
-    total = weights.sum()
+    heavy = min_share * weights.sum() * (1 - 1e-9)  # a cluster of exactly the share counts (float rounding)
     for cut in range(k, len(D) + 1):
         labels = fcluster(tree, cut, criterion="maxclust") - 1
         mass = np.bincount(labels, weights=weights)
-        if (mass >= min_share * total).sum() >= k:
+        if (mass >= heavy).sum() >= k:
             break
-    else:  # no cut has K clusters that heavy (K x share > 1, or one item outweighs the rest)
+    else:  # a few items outweigh the rest
         return None
-    kept = np.argsort(-mass, kind="stable")[:k]
-    kept.sort()  # clusters numbered in the tree's order, as the unbounded cut's
+    kept = np.sort(np.argsort(-mass, kind="stable")[:k])
     mean_distance = np.stack([D[:, labels == c].mean(1) for c in kept], axis=1)
     out = np.searchsorted(kept, labels)
     light = ~np.isin(labels, kept)

@@ -120,10 +120,6 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         > 0 (not in the paper): only sequences of at least that many frames enter the agglomerative step; shorter
         ones (stops, chatter, flicker) join the cluster they are closest to on average, so that an outlier
         sequence cannot take a cluster of its own.
-    min_cluster_share : float
-        > 0 (not in the paper): no cluster may hold less than this share of the frames; the linkage tree is cut
-        finer until n_clusters clusters reach it, and the lighter ones join the nearest of those
-        (terrain.clustering.agglomerative). Unlike ``anchor_frames`` it also catches a group of outlier sequences.
     lag_frames : int or "auto"
         (not in the paper) Audio frame t + lag is paired with camera frame t before sequences are found: the
         microphone hears the floor the camera saw lag frames earlier. "auto" estimates it (terrain.clustering.lag).
@@ -138,6 +134,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Upper bound for the ``"auto"`` counts.
     random_state : int
         Seeds the sequence EM.
+    min_cluster_share : float
+        In [0, 1); > 0 (not in the paper): no cluster may hold less than this share of the frames that enter the
+        agglomerative step (all, unless ``anchor_frames`` or ``max_sequences`` keep some out); the linkage tree
+        is cut finer until n_clusters clusters reach it, and the lighter ones join the nearest of those
+        (terrain.clustering.agglomerative; a warning where no cut can). Unlike ``anchor_frames`` it also catches
+        a group of outlier sequences.
 
     Attributes
     ----------
@@ -167,10 +169,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
-                 min_sequence_frames: int = 1, anchor_frames: int = 0, min_cluster_share: float = 0.0,
-                 components_per_cluster: int = 1,
+                 min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
-                 max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0):
+                 max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
+                 min_cluster_share: float = 0.0):
         self.n_clusters = n_clusters
         self.n_sequence_components = n_sequence_components
         self.max_sequences = max_sequences
@@ -202,6 +204,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
                 raise ValueError(f"{name} must be a{' non-negative' if name == 'max_lag_frames' else ' positive'} "
                                  f"int, got {value!r}")
+        if isinstance(self.min_cluster_share, bool) or not isinstance(self.min_cluster_share, (int, float)) \
+                or not 0.0 <= self.min_cluster_share < 1.0:
+            raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):

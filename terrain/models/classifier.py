@@ -7,6 +7,7 @@ from functools import partial
 from typing import Callable, Sequence
 
 import lightning as L
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -33,7 +34,9 @@ class TerrainClassifier(L.LightningModule):
 
     ``optimizer`` and ``scheduler`` are partials (Hydra ``_partial_``): ``optimizer(params)`` and
     ``scheduler(optimizer, total_steps=N)`` with N the fit's optimiser steps (``OneCycleLR`` takes exactly that),
-    stepped every batch; no scheduler = a constant learning rate.
+    stepped every optimiser step; no scheduler = the optimiser's constant learning rate. A scheduler sets the rate
+    itself (OneCycleLR: from max_lr / 25 up to max_lr and down; by default it also cycles Adam's beta1 between
+    0.85 and 0.95).
 
     The test (the paper's Table III) is ``trainer.test``: torchmetrics accumulate over the test split (synced
     across DDP ranks), ``test/accuracy``, ``test/macro_f1`` and ``test/nmi`` are logged, and ``test_scores``
@@ -142,6 +145,11 @@ class TerrainClassifier(L.LightningModule):
         optimizer = self.optimizer_factory(self.parameters())
         if self.scheduler_factory is None:
             return optimizer
-        # stepped every batch over the whole fit (e.g. OneCycleLR): the factory is given the fit's step count
-        scheduler = self.scheduler_factory(optimizer, total_steps=int(self.trainer.estimated_stepping_batches))
+        # stepped every optimiser step over the whole fit (e.g. OneCycleLR): the factory is given their count
+        steps = self.trainer.estimated_stepping_batches
+        if not np.isfinite(steps) or steps < 1:
+            raise ValueError(f"model.classifier.scheduler needs a fit of known, positive length; Lightning estimates "
+                             f"{steps} optimiser steps (set stages.classifier.max_epochs or trainer.max_steps, or "
+                             "model.classifier.scheduler=null)")
+        scheduler = self.scheduler_factory(optimizer, total_steps=int(steps))
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

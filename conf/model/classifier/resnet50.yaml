@@ -9,8 +9,10 @@ optimizer:
   _partial_: true
   lr: 1.0e-3
   weight_decay: 1.0e-4
-# one cycle over the whole fit (warm-up, then annealing to ~0): on development pseudo labels (GHC scene seed 3)
-# test accuracy 75.8 +- 1.7 % over 3 classifier seeds vs 68.3 +- 4.6 % at a constant rate (docs/RESULTS.md)
+# One cycle over the whole fit (warm-up, then annealing to ~0; it sets the rate, so optimizer.lr is unused, and
+# cycles AdamW's beta1 0.85-0.95). On GHC pseudo labels of training seed 3: test accuracy 75.8 +- 1.7 % over 3
+# classifier seeds vs 68.3 +- 4.6 % at a constant rate; not significant on 3 pairs (docs/RESULTS.md).
+# scheduler: null = the optimizer's constant rate.
 scheduler:
   _target_: torch.optim.lr_scheduler.OneCycleLR
   _partial_: true
