@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 from pathlib import Path
 
 from hydra.utils import instantiate
@@ -21,6 +20,7 @@ from omegaconf import OmegaConf
 from terrain.callbacks import encode_split
 from terrain.clustering import FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
 from terrain.models import AudioVisualVAE
+from terrain.report import _fmt as mean_sd
 
 # The unstated choices of the paper's method (latent scaling before eq. 3, EM components per terrain type) and
 # the additions of ours_plus (camera-wheel lag, outlier anchoring), scored on development scenes only.
@@ -54,14 +54,15 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
     for root in roots:
         for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
             run = ckpt.parent.parent
-            cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])  # resolved at run time
+            metrics = json.loads((run / "metrics.json").read_text())
+            cfg = OmegaConf.create(metrics["config"])  # resolved at run time
             dm = instantiate(cfg.data, progress=False)
             dm.setup()
             model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
             features = encode_split(model, dm, "train")
             k = dm.num_classes
             row = []
-            logged = json.loads((run / "metrics.json").read_text())["cluster"]
+            logged = metrics["cluster"]
             scene = per_scene.setdefault(dm.scene.name, {})
             for key, value in logged.items():
                 if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
@@ -83,12 +84,9 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
     print("\nPer scene, mean ± sd (n-1) over the runs' seeds (`nmi@run` is the run's own clustering, `name@run` its "
           "logged baselines); total = the mean of the scene means (nan where a scene lacks the row):\n\n| method | " + " | ".join(scenes) + " | total |\n|---|" + "---|" * (len(scenes) + 1))
     for r in rows:
-        cells, means = [], []
-        for sc in scenes:
-            v = per_scene[sc].get(r, [])
-            means.append(statistics.fmean(v) if v else float("nan"))
-            cells.append("–" if not v else f"{means[-1]:.1f}" + (f" ± {statistics.stdev(v):.1f}" if len(v) > 1 else ""))
-        print(f"| {r} | " + " | ".join(cells) + f" | {statistics.fmean(means):.1f} |")
+        values = [per_scene[sc].get(r, []) for sc in scenes]
+        total = statistics.fmean(statistics.fmean(v) if v else float("nan") for v in values)
+        print(f"| {r} | " + " | ".join(mean_sd(v) for v in values) + f" | {total:.1f} |")
 
 
 if __name__ == "__main__":
