@@ -141,6 +141,8 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(lag_frames=-1), "lag_frames must be a non-negative int or 'auto'"),
     (FeatureSwitchingClustering(n_init=0), "n_init must be a positive int"),
     (FeatureSwitchingClustering(min_cluster_share=1.0), r"min_cluster_share must be in \[0, 1\), got 1.0"),
+    (FeatureSwitchingClustering(max_em_frames=0), "max_em_frames must be a positive int or None, got 0"),
+    (FrameClustering("em", ["audio"], max_em_frames=2.5), "max_em_frames must be a positive int or None, got 2.5"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
@@ -289,3 +291,20 @@ def test_the_em_memo_returns_what_a_fresh_fit_would_and_keys_on_content(monkeypa
     mixture.fit_gmm(X, 3, random_state=None)
     mixture.fit_gmm(X, 3, random_state=None)  # unseeded: never from the memo
     assert len(fits) == 6
+
+
+def test_em_fit_bound_labels_every_frame_and_changes_nothing_below_it():
+    """Above max_em_frames the EM is fitted on every n-th frame and labels all of them: a bug that returned the
+    sample's labels, or subsampled below the bound (changing every small run's pseudo labels), fails here."""
+    rng = np.random.default_rng(3)
+    truth = np.repeat(rng.integers(0, 3, size=60), 50)  # 3,000 frames, 60 stretches of 3 terrain types
+    centres = rng.normal(0, 4, size=(3, 4))
+    X = {"audio": centres[truth] + rng.normal(0, 0.5, size=(len(truth), 4)),
+         "visual": centres[truth] + rng.normal(0, 0.5, size=(len(truth), 4))}
+    for make in (lambda **kw: FrameClustering("em", ["audio"], n_clusters=3, **kw),
+                 lambda **kw: FeatureSwitchingClustering(3, scale="median", components_per_cluster=2, **kw)):
+        full = make(max_em_frames=None).fit(X).labels_
+        assert np.array_equal(make(max_em_frames=len(truth)).fit(X).labels_, full)
+        bounded = make(max_em_frames=300).fit(X).labels_  # fitted on every 10th frame
+        assert len(bounded) == len(truth)
+        assert nmi(truth, bounded) > 95 and nmi(truth, full) > 95

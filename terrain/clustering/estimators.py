@@ -37,6 +37,11 @@ def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
         raise ValueError(f"{name} must be a positive int or 'auto', got {n_clusters!r}")
 
 
+def _check_max_em_frames(value) -> None:
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+        raise ValueError(f"max_em_frames must be a positive int or None, got {value!r}")
+
+
 def _check_enough_frames(n_clusters, n_frames: int) -> None:
     if n_clusters != "auto" and n_clusters > n_frames:
         raise ValueError(f"n_clusters={n_clusters} exceeds the {n_frames} frames to cluster")
@@ -134,6 +139,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Upper bound for the ``"auto"`` counts.
     random_state : int
         Seeds the sequence EM.
+    max_em_frames : int or None
+        Scale bound (not in the paper): above this many frames the sequence EM is fitted on every n-th frame
+        (evenly spread) and labels every frame; None fits on all. Below it nothing changes.
     min_cluster_share : float
         In [0, 1); > 0 (not in the paper): no cluster may hold less than this share of the frames that enter the
         agglomerative step (all, unless ``anchor_frames`` or ``max_sequences`` keep some out); the linkage tree
@@ -172,7 +180,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
-                 min_cluster_share: float = 0.0):
+                 min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000):
         self.n_clusters = n_clusters
         self.n_sequence_components = n_sequence_components
         self.max_sequences = max_sequences
@@ -188,6 +196,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.min_sequence_frames = min_sequence_frames
         self.anchor_frames = anchor_frames
         self.min_cluster_share = min_cluster_share
+        self.max_em_frames = max_em_frames
         self.max_clusters = max_clusters
         self.random_state = random_state
 
@@ -207,6 +216,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if isinstance(self.min_cluster_share, bool) or not isinstance(self.min_cluster_share, (int, float)) \
                 or not 0.0 <= self.min_cluster_share < 1.0:
             raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
+        _check_max_em_frames(self.max_em_frames)
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):
@@ -239,7 +249,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(zv)])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
-                                     self.max_clusters, self.n_init)
+                                     self.max_clusters, self.n_init, self.max_em_frames)
         smoothed = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
                                    for b in blocks])
         self.sequence_ids_ = sequence_ids(smoothed, recording_ids)
@@ -291,6 +301,8 @@ class FrameClustering(ClusterMixin, BaseEstimator):
         Of the EM (scikit-learn's GaussianMixture).
     max_clusters : int
     random_state : int
+    max_em_frames : int or None
+        Above this many frames the EM is fitted on every n-th frame and labels every frame (None: on all).
 
     Attributes
     ----------
@@ -302,13 +314,15 @@ class FrameClustering(ClusterMixin, BaseEstimator):
     METHODS = ("em", "kmeans")
 
     def __init__(self, method: str = "em", feature_keys: Sequence[str] = ("audio",), n_clusters: int | str = 4,
-                 covariance_type: str = "full", max_clusters: int = 10, random_state: int = 0):
+                 covariance_type: str = "full", max_clusters: int = 10, random_state: int = 0,
+                 max_em_frames: int | None = 10_000):
         self.method = method
         self.feature_keys = feature_keys
         self.n_clusters = n_clusters
         self.covariance_type = covariance_type
         self.max_clusters = max_clusters
         self.random_state = random_state
+        self.max_em_frames = max_em_frames
 
     def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "FrameClustering":
         """``recording_ids`` is accepted for a uniform interface and ignored: frames are clustered one by one."""
@@ -317,10 +331,12 @@ class FrameClustering(ClusterMixin, BaseEstimator):
         if not self.feature_keys or set(self.feature_keys) - set(LATENT_KEYS):
             raise ValueError(f"feature_keys must be a non-empty subset of {LATENT_KEYS}, got {list(self.feature_keys)}")
         _check_n_clusters(self.n_clusters)
+        _check_max_em_frames(self.max_em_frames)
         Z = np.hstack(_features(X, self.feature_keys))
         _check_enough_frames(self.n_clusters, len(Z))
         if self.method == "em":
-            labels = fit_gmm(Z, self.n_clusters, self.covariance_type, self.random_state, self.max_clusters)
+            labels = fit_gmm(Z, self.n_clusters, self.covariance_type, self.random_state, self.max_clusters,
+                             max_fit_rows=self.max_em_frames)
         else:
             labels = fit_kmeans(Z, self.n_clusters, self.random_state, self.max_clusters)
         self.labels_ = _dense(labels)

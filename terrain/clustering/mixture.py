@@ -9,6 +9,7 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import silhouette_score
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 
 # The labels of the last few fits, by (data, parameters). A run's clustering stage fits the same EM several times
@@ -26,19 +27,34 @@ def _fingerprint(X: np.ndarray, *params) -> bytes:
 
 
 def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full", random_state: int = 0,
-            max_components: int = 10, n_init: int = 1) -> np.ndarray:
-    """EM labels per row; ``"auto"`` picks the component count by BIC (the mixture's own model selection)."""
+            max_components: int = 10, n_init: int = 1, max_fit_rows: int | None = None) -> np.ndarray:
+    """EM labels per row; ``"auto"`` picks the component count by BIC (the mixture's own model selection).
+
+    ``max_fit_rows``: above it the mixture is fitted on every n-th row (evenly spread: at 30 fps neighbouring
+    frames are near duplicates) and every row is then labelled by it, so an hour-long drive costs what a few
+    minutes do; None fits on all rows."""
     X = np.asarray(X)
+    if max_fit_rows is not None and (isinstance(max_fit_rows, bool) or not isinstance(max_fit_rows, (int, np.integer))
+                                     or max_fit_rows < 1):
+        raise ValueError(f"max_fit_rows must be a positive int or None, got {max_fit_rows!r}")
     seeded = isinstance(random_state, (int, np.integer))  # an unseeded or Generator-seeded fit is not a function
-    key = _fingerprint(X, n_components, covariance_type, int(random_state), max_components, n_init) if seeded else None
+    key = _fingerprint(X, n_components, covariance_type, int(random_state), max_components, n_init,
+                       max_fit_rows) if seeded else None
     if key in _MEMO:
         _MEMO.move_to_end(key)
         return _MEMO[key].copy()
-    if n_components == "auto":
-        fits = [_gmm(X, k, covariance_type, random_state, n_init) for k in range(1, min(max_components, len(X)) + 1)]
-        labels = min(fits, key=lambda g: g.bic(X)).predict(X)
-    else:
-        labels = _gmm(X, min(int(n_components), len(X)), covariance_type, random_state, n_init).predict(X)
+    step = -(-len(X) // max_fit_rows) if max_fit_rows else 1
+    sample = X[::step]
+    # One BLAS thread: EM's per-component products are small, and OpenBLAS's threads made these fits ~3x slower
+    # on the 2-core machine (same labels; docs/BENCHMARKS.md, clustering).
+    with threadpool_limits(limits=1, user_api="blas"):
+        if n_components == "auto":
+            fits = [_gmm(sample, k, covariance_type, random_state, n_init)
+                    for k in range(1, min(max_components, len(sample)) + 1)]
+            labels = min(fits, key=lambda g: g.bic(sample)).predict(X)
+        else:
+            labels = _gmm(sample, min(int(n_components), len(sample)), covariance_type, random_state,
+                          n_init).predict(X)
     if key is None:
         return labels
     _MEMO[key] = labels.copy()
