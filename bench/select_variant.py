@@ -41,6 +41,8 @@ for per in (1, 3, 6):
                                                     "n_init": 1 if per == 1 else 3, "min_cluster_share": share}
         CANDIDATES[f"median x{per} joint share{share}"] = {**CANDIDATES[f"median x{per} share{share}"],
                                                           "proposal": "audio_visual"}
+# ours_plus with the camera-wheel lag estimated from the data (terrain.clustering.lag) and applied
+CANDIDATES["median x6 joint share0.05 lag"] = {**CANDIDATES["median x6 joint share0.05"], "lag_frames": "auto"}
 
 
 def main(roots: list[str], only: list[str] | None = None) -> None:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from terrain.clustering import (FeatureSwitchingClustering, estimate_lag, nmi, pairwise_distances,
+from terrain.callbacks import cluster
+from terrain.clustering import (FeatureSwitchingClustering, estimate_lag, merge_errors, nmi, pairwise_distances,
                                 sequence_ceiling_nmi, shift_earlier, visual_share)
 from terrain.clustering.affinity import standardise
 
@@ -48,6 +49,36 @@ def test_visual_share_shows_which_modality_decides_eq3():
     assert fitted.visual_share_ == visual_share(*[pairwise_distances(
         np.stack([z[fitted.sequence_ids_ == s].mean(0) for s in range(fitted.n_sequences_)]))
         for z in (feats["audio"], feats["visual"])])
+
+
+@pytest.mark.parametrize("confused", ["audio", "visual"])
+def test_merge_errors_name_the_modality_that_joined_two_terrains(confused):
+    """Terrains 1 and 2 sound alike (or look alike); each stretch is its own sequence (joint proposal), so eq. 3's
+    minimum joins their sequences through the confused modality: the wrong merges must be put on it. A swapped
+    comparison (Dv < Da read the other way) or pairs counted within one sequence fail here."""
+    rng = np.random.default_rng(1)
+    truth = np.repeat([0, 1, 2, 0, 2, 1, 0, 1, 2], 60)
+    distinct = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
+    alike = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 0.0]])
+    centres = {"audio": alike if confused == "audio" else distinct, "visual": alike if confused == "visual" else distinct}
+    feats = {k: c[truth] + rng.normal(0, 0.3, (len(truth), 2)) for k, c in centres.items()}
+    # 2 clusters for 3 terrains: one wrong merge is forced, and the confused modality offers it
+    model = FeatureSwitchingClustering(2, scale="median", proposal="audio_visual", n_sequence_components=3).fit(feats)
+    assert model.n_sequences_ == 9
+    errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, *model.reference_distances()[1:],
+                          model.reference_distances()[0])
+    assert errors["wrong_merge_pairs"] > 0.1
+    assert errors["wrong_merge_visual_share"] == (1.0 if confused == "visual" else 0.0)
+    logged = cluster(feats, model, {}, truth, 3).metrics  # and every run logs them (cluster/wrong_merge_pairs ...)
+    assert logged["wrong_merge_visual_share"] == errors["wrong_merge_visual_share"]
+    assert {"wrong_merge_pairs", "wrong_split_pairs"} <= set(logged)
+
+
+def test_merge_errors_refuse_mismatched_inputs():
+    with pytest.raises(ValueError, match="do not match 3 sequences"):
+        merge_errors([0, 1, 1], [0, 1, 2], [0, 1, 1], np.zeros((2, 2)), np.zeros((2, 2)), sequences=[0, 1, 2])
+    with pytest.raises(ValueError, match="differ in length"):
+        merge_errors([0, 1], [0, 1, 2], [0, 1, 1], np.zeros((3, 3)), np.zeros((3, 3)))
 
 
 def test_more_components_per_cluster_over_segment():

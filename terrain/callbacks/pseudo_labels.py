@@ -22,7 +22,7 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from sklearn.base import clone
 
 from terrain.callbacks.figures import timeline_figure
-from terrain.clustering import HungarianMap, nmi, sequence_ceiling_nmi
+from terrain.clustering import HungarianMap, merge_errors, nmi, sequence_ceiling_nmi
 from terrain.inference import map_batches
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
@@ -105,8 +105,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
 
     Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
-    could reach (``sequence_ceiling_nmi``), the applied camera-wheel lag, and for synthetic scenes the cap of a
-    lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
+    could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
+    (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
+    applied camera-wheel lag, and for synthetic scenes the cap of a lag-blind audio-led labelling
+    (``lag_ceiling_nmi``, from scene.yaml).
     """
     n_frames = len(next(iter(features.values())))
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
@@ -143,6 +145,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
             metrics["audio_sequence_nmi"] = nmi(truth, result.audio_labels)
         if result.sequence_ids is not None:
             metrics["sequence_ceiling_nmi"] = sequence_ceiling_nmi(truth, result.sequence_ids)
+        if hasattr(model, "reference_distances"):  # which modality decided the merge's wrong pairs
+            sequences, audio, visual = model.reference_distances()
+            errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, audio, visual, sequences)
+            metrics.update({k: v for k, v in errors.items() if np.isfinite(v)})
         for name, labels in baseline_labels.items():
             metrics[f"nmi_{name}"] = nmi(truth, labels)
         result.class_map = HungarianMap().fit(truth, result.labels, n_classes)

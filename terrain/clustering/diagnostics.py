@@ -4,6 +4,8 @@
   majority class). A low ceiling means the errors come from sequence proposal, not from the merge (eq. 3).
 * ``visual_share``: the share of sequence pairs whose eq. 3 distance is the visual one. Near 0 or 1, feature
   switching has degenerated into one modality.
+* ``merge_errors``: which pairs of sequences the merge gets wrong (different terrain in one cluster, one terrain in
+  two clusters) and which modality's distance decided eq. 3's minimum for them.
 """
 
 from __future__ import annotations
@@ -44,3 +46,45 @@ def visual_share(audio_distances: np.ndarray, visual_distances: np.ndarray) -> f
     if len(upper[0]) == 0:
         return float("nan")
     return float((Dv[upper] < Da[upper]).mean())
+
+
+def merge_errors(labels_true, sequence_ids, sequence_labels, audio_distances, visual_distances,
+                 sequences=None) -> dict[str, float]:
+    """The merge's errors on sequence pairs, each pair weighted by frames x frames, every sequence taken as its
+    majority ground-truth class:
+
+    * ``wrong_merge_pairs``: share of all pairs that are of different classes yet in one cluster;
+    * ``wrong_merge_visual_share``: of those, the share whose eq. 3 minimum is the visual distance (the rest:
+      audio decided that they are alike);
+    * ``wrong_split_pairs`` / ``wrong_split_visual_share``: the same for pairs of one class in two clusters.
+
+    ``sequences`` (default: all): the sequences the distance matrices are between (the estimator's reference
+    set). Shares are NaN where there is no such pair.
+
+    >>> d = np.array([[0, 1, 5], [1, 0, 5], [5, 5, 0.]])
+    >>> merge_errors([0, 0, 1, 1, 1, 1], [0, 0, 1, 1, 2, 2], [0, 0, 1], d, d.T * 0.5)["wrong_merge_visual_share"]
+    1.0
+    """
+    t, s = as_labels(labels_true, "labels_true"), as_labels(sequence_ids, "sequence_ids")
+    if len(t) != len(s):
+        raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
+    Da, Dv = np.asarray(audio_distances, dtype=np.float64), np.asarray(visual_distances, dtype=np.float64)
+    rows = np.arange(len(Da)) if sequences is None else np.asarray(sequences)
+    clusters = np.asarray(sequence_labels)
+    if Da.shape != Dv.shape or Da.shape != (len(rows), len(rows)) or len(clusters) != int(s.max()) + 1:
+        raise ValueError(f"distance matrices {Da.shape} / {Dv.shape} do not match {len(rows)} sequences, or "
+                         f"{len(clusters)} sequence labels do not match {int(s.max()) + 1} sequences")
+    table = np.zeros((len(clusters), int(t.max()) + 1), dtype=np.int64)
+    np.add.at(table, (s, t), 1)
+    majority, frames = table.argmax(1)[rows], table.sum(1)[rows].astype(np.float64)
+    upper = np.triu_indices(len(rows), k=1)
+    weight = (frames[:, None] * frames[None, :])[upper]
+    same_class = (majority[:, None] == majority[None, :])[upper]
+    joined = (clusters[rows][:, None] == clusters[rows][None, :])[upper]
+    visual = (Dv < Da)[upper]
+    out = {}
+    for name, mask in (("wrong_merge", joined & ~same_class), ("wrong_split", ~joined & same_class)):
+        w = weight[mask]
+        out[f"{name}_pairs"] = float(w.sum() / weight.sum()) if weight.sum() else float("nan")
+        out[f"{name}_visual_share"] = float((w * visual[mask]).sum() / w.sum()) if w.sum() else float("nan")
+    return out

@@ -269,6 +269,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                           "raise components_per_cluster)", UserWarning, stacklevel=2)
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
                                      self.switching)
+        self._distance = distance
         self.visual_share_ = distance.visual_share()
         ia = np.flatnonzero(anchors)
         labels = np.empty(len(counts), dtype=np.int64)
@@ -285,6 +286,15 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_sequences_ = len(counts)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
+
+
+    def reference_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(sequences, audio, visual)``: the reference sequences' indices and eq. 3's two scaled distance
+        matrices between them, as the fit combined them (what :func:`terrain.clustering.merge_errors` reads)."""
+        if not hasattr(self, "_distance"):
+            raise AttributeError("reference_distances() needs a fitted FeatureSwitchingClustering; call fit first")
+        rows = self._distance.reference
+        return (rows, *self._distance.parts(rows, rows))
 
 
 class FrameClustering(ClusterMixin, BaseEstimator):

@@ -1,0 +1,110 @@
+"""Where the merge (eq. 3 + agglomerative) goes wrong, and which modality decides it, on finished runs' latents.
+
+    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_plus]
+
+For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
+metrics.json), encodes the train split, fits ``--clusterer`` (a baseline name of conf/train.yaml, or ``ours`` =
+the experiment's clustering) and, on its sequences (each labelled by its majority ground-truth class; pairs
+weighted by frames x frames), prints:
+
+* how well each distance separates same-class from different-class sequence pairs (weighted ROC AUC): audio,
+  visual, eq. 3's min, the Euclidean combination sqrt(da^2 + dv^2) and the max, each on the fit's scaled
+  distances;
+* of the different-class pairs that end in one cluster (wrong merges) and the same-class pairs that end in two
+  (wrong splits), the share whose eq. 3 minimum is the visual distance (the rest: audio decides);
+* the NMI of the same agglomeration on those sequences with each distance in eq. 3's place, next to the
+  sequence ceiling (the best any merge of them can reach).
+
+Ground truth is used only to score; it is the development tool for issue 8 (use development scene seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+from sklearn.base import clone
+from sklearn.metrics import roc_auc_score
+
+from terrain.callbacks import encode_split
+from terrain.clustering import FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi
+from terrain.models import AudioVisualVAE
+
+RULES = ("audio", "visual", "min", "euclid", "max")
+
+
+def combine(da: np.ndarray, dv: np.ndarray, rule: str) -> np.ndarray:
+    return {"audio": da, "visual": dv, "min": np.minimum(da, dv), "euclid": np.sqrt(da ** 2 + dv ** 2),
+            "max": np.maximum(da, dv)}[rule]
+
+
+def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int) -> dict:
+    ids = fitted.sequence_ids_
+    rows, da, dv = fitted.reference_distances()  # eq. 3's two scaled distances, as the fit combined them
+    counts = np.bincount(ids)
+    table = np.zeros((len(counts), int(labels_true.max()) + 1))
+    np.add.at(table, (ids, labels_true), 1)
+    majority, frames = table.argmax(1)[rows], counts[rows]
+    iu = np.triu_indices(len(rows), k=1)
+    same = (majority[:, None] == majority[None, :])[iu]
+    weight = (frames[:, None] * frames[None, :]).astype(float)[iu]
+    out: dict = {"sequences": len(counts), "ceiling": sequence_ceiling_nmi(labels_true, ids)}
+    for rule in RULES:
+        d = combine(da, dv, rule)
+        out[f"auc_{rule}"] = 100 * roc_auc_score(same, -d[iu], sample_weight=weight) if 0 < same.sum() < len(same) \
+            else float("nan")
+        if len(rows) == len(counts):  # every sequence in the matrix: the same agglomeration with this distance
+            seq = agglomerate(d, k, fitted.linkage, frames, fitted.max_clusters, fitted.min_cluster_share)
+            out[f"nmi_{rule}"] = nmi(labels_true, seq[ids])
+        else:
+            out[f"nmi_{rule}"] = float("nan")
+    out.update(merge_errors(labels_true, ids, fitted.sequence_labels_, da, dv, rows))
+    out["visual_share"] = float((weight * (dv < da)[iu]).sum() / weight.sum())
+    return out
+
+
+def main(roots: list[str], clusterer: str) -> None:
+    baselines = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml").baselines
+    rows = []
+    for root in roots:
+        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
+            run = ckpt.parent.parent
+            metrics = json.loads((run / "metrics.json").read_text())
+            cfg = OmegaConf.create(metrics["config"])
+            dm = instantiate(cfg.data, progress=False)
+            dm.setup()
+            features = encode_split(AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True), dm, "train")
+            k, y = dm.num_classes, dm.labels("train")
+            if clusterer == "ours":
+                est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
+            else:
+                spec = OmegaConf.to_container(baselines[clusterer])
+                spec.pop("_target_")
+                est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
+            fitted = clone(est).fit(features)
+            r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_), **diagnose(fitted, y, k)}
+            rows.append(r)
+            print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
+    cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
+            + ["visual_share", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
+               "wrong_split_visual_share"])
+    print(f"\nclusterer {clusterer}; nmi_<rule>: the same sequences agglomerated on that distance; auc_<rule>: "
+          "same- vs different-class sequence pairs; shares weighted by frames x frames\n")
+    print("| run | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
+    for r in rows + [{"run": "**mean**", **{c: statistics.fmean(x[c] for x in rows if not np.isnan(x[c]))
+                                             for c in cols}}]:
+        print(f"| {r['run']} | " + " | ".join(f"{r[c]:.2f}" if c.endswith(("_pairs", "visual_share"))
+                                              else f"{r[c]:.1f}" for c in cols) + " |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    ap.add_argument("--clusterer", default="ours_plus", help="a baseline of conf/train.yaml, or 'ours'")
+    args = ap.parse_args()
+    main(args.roots, args.clusterer)
