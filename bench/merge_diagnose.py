@@ -64,7 +64,7 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
         else:
             out[f"nmi_{rule}"] = float("nan")
     out.update(merge_errors(labels_true, ids, fitted.sequence_labels_, da, dv, rows))
-    out["visual_share"] = float((weight * (dv < da)[iu]).sum() / weight.sum())
+    out["visual_share_w"] = float((weight * (dv < da)[iu]).sum() / weight.sum())  # weighted, unlike the logged one
     return out
 
 
@@ -86,19 +86,28 @@ def main(roots: list[str], clusterer: str) -> None:
                 spec = OmegaConf.to_container(baselines[clusterer])
                 spec.pop("_target_")
                 est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
-            fitted = clone(est).fit(features)
+            drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
+            several = drives is not None and len(np.unique(drives)) > 1
+            fitted = clone(est).fit(features, recording_ids=drives if several else None)
             r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_), **diagnose(fitted, y, k)}
             rows.append(r)
             print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
     cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
-            + ["visual_share", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
+            + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
                "wrong_split_visual_share"])
     print(f"\nclusterer {clusterer}; nmi_<rule>: the same sequences agglomerated on that distance; auc_<rule>: "
-          "same- vs different-class sequence pairs; shares weighted by frames x frames\n")
+          "same- vs different-class sequence pairs; shares weighted by frames x frames (visual_share_w: all pairs)\n")
     print("| run | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
-    for r in rows + [{"run": "**mean**", **{c: statistics.fmean(x[c] for x in rows if not np.isnan(x[c]))
-                                             for c in cols}}]:
-        print(f"| {r['run']} | " + " | ".join(f"{r[c]:.2f}" if c.endswith(("_pairs", "visual_share"))
+    if not rows:
+        raise SystemExit(f"no runs with checkpoints/representation.ckpt below {roots}")
+    # a mean over the runs where the value exists (NaN: no such pair, or more sequences than eq. 3's matrix holds)
+    mean = {c: statistics.fmean(v) if (v := [x[c] for x in rows if not np.isnan(x[c])]) else float("nan")
+            for c in cols}
+    missing = {c: len(rows) - sum(not np.isnan(x[c]) for x in rows) for c in cols}
+    if any(missing.values()):
+        print(f"(the mean leaves out NaN entries: {', '.join(f'{c} {n}' for c, n in missing.items() if n)})")
+    for r in rows + [{"run": "**mean**", **mean}]:
+        print(f"| {r['run']} | " + " | ".join(f"{r[c]:.2f}" if c.endswith(("_pairs", "visual_share", "_w"))
                                               else f"{r[c]:.1f}" for c in cols) + " |")
 
 

@@ -293,18 +293,25 @@ def test_the_em_memo_returns_what_a_fresh_fit_would_and_keys_on_content(monkeypa
     assert len(fits) == 6
 
 
-def test_em_fit_bound_labels_every_frame_and_changes_nothing_below_it():
-    """Above max_em_frames the EM is fitted on every n-th frame and labels all of them: a bug that returned the
-    sample's labels, or subsampled below the bound (changing every small run's pseudo labels), fails here."""
+def test_em_fit_bound_labels_every_frame_and_changes_nothing_below_it(monkeypatch):
+    """Above max_em_frames the EM is fitted on exactly every n-th frame and labels all of them; at or below it,
+    on all frames. A bug that returned the sample's labels, took the first rows, or subsampled at the bound
+    (changing every small run's pseudo labels) fails here."""
+    from terrain.clustering import mixture
+
     rng = np.random.default_rng(3)
     truth = np.repeat(rng.integers(0, 3, size=60), 50)  # 3,000 frames, 60 stretches of 3 terrain types
     centres = rng.normal(0, 4, size=(3, 4))
     X = {"audio": centres[truth] + rng.normal(0, 0.5, size=(len(truth), 4)),
          "visual": centres[truth] + rng.normal(0, 0.5, size=(len(truth), 4))}
+    fitted_on: list[np.ndarray] = []
+    real = mixture._gmm
+    monkeypatch.setattr(mixture, "_gmm", lambda *a, **k: fitted_on.append(a[0]) or real(*a, **k))
+    monkeypatch.setattr(mixture, "_MEMO", type(mixture._MEMO)())
     for make in (lambda **kw: FrameClustering("em", ["audio"], n_clusters=3, **kw),
                  lambda **kw: FeatureSwitchingClustering(3, scale="median", components_per_cluster=2, **kw)):
-        full = make(max_em_frames=None).fit(X).labels_
-        assert np.array_equal(make(max_em_frames=len(truth)).fit(X).labels_, full)
-        bounded = make(max_em_frames=300).fit(X).labels_  # fitted on every 10th frame
-        assert len(bounded) == len(truth)
-        assert nmi(truth, bounded) > 95 and nmi(truth, full) > 95
+        for bound, rows in ((None, X["audio"]), (len(truth), X["audio"]), (300, X["audio"][::10])):
+            fitted_on.clear()
+            labels = make(max_em_frames=bound).fit(X).labels_
+            np.testing.assert_array_equal(fitted_on[-1], rows)
+            assert len(labels) == len(truth) and nmi(truth, labels) > 95

@@ -54,31 +54,53 @@ def test_visual_share_shows_which_modality_decides_eq3():
 @pytest.mark.parametrize("confused", ["audio", "visual"])
 def test_merge_errors_name_the_modality_that_joined_two_terrains(confused):
     """Terrains 1 and 2 sound alike (or look alike); each stretch is its own sequence (joint proposal), so eq. 3's
-    minimum joins their sequences through the confused modality: the wrong merges must be put on it. A swapped
-    comparison (Dv < Da read the other way) or pairs counted within one sequence fail here."""
+    minimum joins their sequences through the confused modality: the wrong merges must be put on it, and their
+    share is exact (pairs i < j, frames x frames). A swapped comparison, pairs within one sequence, unweighted
+    pairs or sequences indexed by position instead of by the reference set fail here."""
     rng = np.random.default_rng(1)
-    truth = np.repeat([0, 1, 2, 0, 2, 1, 0, 1, 2], 60)
+    lengths = np.array([60, 40, 80, 50, 70, 30, 90, 60, 45])
+    stretch = np.array([0, 1, 2, 0, 2, 1, 0, 1, 2])
+    truth = np.repeat(stretch, lengths)
     distinct = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
     alike = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 0.0]])
     centres = {"audio": alike if confused == "audio" else distinct, "visual": alike if confused == "visual" else distinct}
     feats = {k: c[truth] + rng.normal(0, 0.3, (len(truth), 2)) for k, c in centres.items()}
     # 2 clusters for 3 terrains: one wrong merge is forced, and the confused modality offers it
     model = FeatureSwitchingClustering(2, scale="median", proposal="audio_visual", n_sequence_components=3).fit(feats)
-    assert model.n_sequences_ == 9
-    errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, *model.reference_distances()[1:],
-                          model.reference_distances()[0])
-    assert errors["wrong_merge_pairs"] > 0.1
+    assert model.n_sequences_ == 9 and np.array_equal(model.sequence_ids_, np.repeat(np.arange(9), lengths))
+    rows, da, dv = model.reference_distances()
+    errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, da, dv, rows)
+    joined = model.sequence_labels_[:, None] == model.sequence_labels_[None, :]
+    w = np.outer(lengths, lengths) * np.triu(np.ones((9, 9)), k=1)
+    wrong = joined & (stretch[:, None] != stretch[None, :])
+    assert wrong.sum() > 0
+    assert errors["wrong_merge_pairs"] == pytest.approx((w * wrong).sum() / w.sum())
     assert errors["wrong_merge_visual_share"] == (1.0 if confused == "visual" else 0.0)
     logged = cluster(feats, model, {}, truth, 3).metrics  # and every run logs them (cluster/wrong_merge_pairs ...)
     assert logged["wrong_merge_visual_share"] == errors["wrong_merge_visual_share"]
     assert {"wrong_merge_pairs", "wrong_split_pairs"} <= set(logged)
+    # only the 5 longest sequences in eq. 3's matrix: the pairs counted are theirs, found by index
+    capped = FeatureSwitchingClustering(2, scale="median", proposal="audio_visual", n_sequence_components=3,
+                                        max_sequences=5).fit(feats)
+    rows, da, dv = capped.reference_distances()
+    assert sorted(rows) == sorted(np.argsort(-lengths, kind="stable")[:5])
+    w = np.outer(lengths[rows], lengths[rows]) * np.triu(np.ones((5, 5)), k=1)
+    wrong = (capped.sequence_labels_[rows][:, None] == capped.sequence_labels_[rows][None, :]) & \
+        (stretch[rows][:, None] != stretch[rows][None, :])
+    capped_errors = merge_errors(truth, capped.sequence_ids_, capped.sequence_labels_, da, dv, rows)
+    assert capped_errors["wrong_merge_pairs"] == pytest.approx((w * wrong).sum() / w.sum())
+    assert da.shape == (5, 5)
 
 
 def test_merge_errors_refuse_mismatched_inputs():
     with pytest.raises(ValueError, match="do not match 3 sequences"):
         merge_errors([0, 1, 1], [0, 1, 2], [0, 1, 1], np.zeros((2, 2)), np.zeros((2, 2)), sequences=[0, 1, 2])
+    with pytest.raises(ValueError, match="2 sequence labels for 3 sequences"):
+        merge_errors([0, 1, 1], [0, 1, 2], [0, 1], np.zeros((3, 3)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="differ in length"):
         merge_errors([0, 1], [0, 1, 2], [0, 1, 1], np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="distinct indices"):
+        merge_errors([0, 1, 1], [0, 1, 2], [0, 1, 1], np.zeros((2, 2)), np.zeros((2, 2)), sequences=[0, 0])
 
 
 def test_more_components_per_cluster_over_segment():

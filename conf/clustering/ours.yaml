@@ -17,5 +17,7 @@ max_lag_frames: 90
 min_sequence_frames: 1   # EM runs shorter than this are merged into a neighbour (1 = off)
 anchor_frames: 0         # sequences shorter than this join the nearest long one after clustering (0 = off)
 min_cluster_share: 0.0   # no cluster below this share of the frames: the tree is cut finer, light clusters join (0 = off)
+max_sequences: 2000      # memory bound: at most this many (the longest) sequences enter eq. 3's matrix
+max_em_frames: 10000     # time bound: above it the sequence EM is fitted on every n-th frame (null = all)
 max_clusters: 10
 random_state: ${seed}

@@ -148,6 +148,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
         if hasattr(model, "reference_distances"):  # which modality decided the merge's wrong pairs
             sequences, audio, visual = model.reference_distances()
             errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, audio, visual, sequences)
+            if not getattr(model, "switching", True):  # no minimum was taken: no modality "decided"
+                errors = {k: v for k, v in errors.items() if not k.endswith("visual_share")}
             metrics.update({k: v for k, v in errors.items() if np.isfinite(v)})
         for name, labels in baseline_labels.items():
             metrics[f"nmi_{name}"] = nmi(truth, labels)

@@ -55,11 +55,12 @@ def merge_errors(labels_true, sequence_ids, sequence_labels, audio_distances, vi
 
     * ``wrong_merge_pairs``: share of all pairs that are of different classes yet in one cluster;
     * ``wrong_merge_visual_share``: of those, the share whose eq. 3 minimum is the visual distance (the rest:
-      audio decided that they are alike);
+      the audio distance is the smaller). Average linkage joins clusters, not pairs, so this says which modality
+      called the pair alike, a proxy for which one made the merge;
     * ``wrong_split_pairs`` / ``wrong_split_visual_share``: the same for pairs of one class in two clusters.
 
     ``sequences`` (default: all): the sequences the distance matrices are between (the estimator's reference
-    set). Shares are NaN where there is no such pair.
+    set: the pairs counted are among them). Shares are NaN where there is no such pair.
 
     >>> d = np.array([[0, 1, 5], [1, 0, 5], [5, 5, 0.]])
     >>> merge_errors([0, 0, 1, 1, 1, 1], [0, 0, 1, 1, 2, 2], [0, 0, 1], d, d.T * 0.5)["wrong_merge_visual_share"]
@@ -71,9 +72,14 @@ def merge_errors(labels_true, sequence_ids, sequence_labels, audio_distances, vi
     Da, Dv = np.asarray(audio_distances, dtype=np.float64), np.asarray(visual_distances, dtype=np.float64)
     rows = np.arange(len(Da)) if sequences is None else np.asarray(sequences)
     clusters = np.asarray(sequence_labels)
-    if Da.shape != Dv.shape or Da.shape != (len(rows), len(rows)) or len(clusters) != int(s.max()) + 1:
-        raise ValueError(f"distance matrices {Da.shape} / {Dv.shape} do not match {len(rows)} sequences, or "
-                         f"{len(clusters)} sequence labels do not match {int(s.max()) + 1} sequences")
+    if t.min() < 0 or s.min() < 0:
+        raise ValueError("labels_true and sequence_ids must be non-negative")
+    if len(clusters) != int(s.max()) + 1:
+        raise ValueError(f"{len(clusters)} sequence labels for {int(s.max()) + 1} sequences")
+    if Da.shape != Dv.shape or Da.shape != (len(rows), len(rows)):
+        raise ValueError(f"distance matrices {Da.shape} / {Dv.shape} do not match {len(rows)} sequences")
+    if len(np.unique(rows)) != len(rows) or rows.min() < 0 or rows.max() >= len(clusters):
+        raise ValueError(f"sequences must be distinct indices into the {len(clusters)} sequences")
     table = np.zeros((len(clusters), int(t.max()) + 1), dtype=np.int64)
     np.add.at(table, (s, t), 1)
     majority, frames = table.argmax(1)[rows], table.sum(1)[rows].astype(np.float64)

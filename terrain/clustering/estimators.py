@@ -14,6 +14,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
+from sklearn.utils.validation import check_is_fitted
 
 from terrain.clustering._validation import as_features
 from scipy.spatial.distance import cdist
@@ -287,13 +288,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 
-
     def reference_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(sequences, audio, visual)``: the reference sequences' indices and eq. 3's two scaled distance
-        matrices between them, as the fit combined them (what :func:`terrain.clustering.merge_errors` reads)."""
-        if not hasattr(self, "_distance"):
-            raise AttributeError("reference_distances() needs a fitted FeatureSwitchingClustering; call fit first")
-        rows = self._distance.reference
+        """``(sequences, audio, visual)``: the reference sequences' indices (all, or the ``max_sequences``
+        longest) and the two scaled distance matrices between them that eq. 3 takes the minimum of (with
+        ``switching=False`` the fit combined them as sqrt(da^2 + dv^2) instead); what
+        :func:`terrain.clustering.merge_errors` reads."""
+        check_is_fitted(self, "sequence_labels_")
+        rows = self._distance.reference.copy()
         return (rows, *self._distance.parts(rows, rows))
 
 

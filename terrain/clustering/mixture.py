@@ -30,9 +30,10 @@ def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full
             max_components: int = 10, n_init: int = 1, max_fit_rows: int | None = None) -> np.ndarray:
     """EM labels per row; ``"auto"`` picks the component count by BIC (the mixture's own model selection).
 
-    ``max_fit_rows``: above it the mixture is fitted on every n-th row (evenly spread: at 30 fps neighbouring
-    frames are near duplicates) and every row is then labelled by it, so an hour-long drive costs what a few
-    minutes do; None fits on all rows."""
+    ``max_fit_rows``: above it the mixture is fitted on every ceil(n / max_fit_rows)-th row (evenly spread: at 30
+    fps neighbouring frames are near duplicates; at most ``max_fit_rows`` rows) and every row is then labelled by
+    it, so an hour-long drive costs what a few minutes do; None fits on all rows. The component count is capped
+    by the rows fitted on, and ``"auto"``'s BIC is that of the sample."""
     X = np.asarray(X)
     if max_fit_rows is not None and (isinstance(max_fit_rows, bool) or not isinstance(max_fit_rows, (int, np.integer))
                                      or max_fit_rows < 1):
