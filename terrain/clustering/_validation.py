@@ -23,3 +23,8 @@ def as_labels(labels, name: str = "labels") -> np.ndarray:
     if not np.issubdtype(labels.dtype, np.integer):
         raise ValueError(f"{name} must be integers, got {labels.dtype}")
     return labels
+
+
+def check_positive_int_or_none(value, name: str) -> None:
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+        raise ValueError(f"{name} must be a positive int or None, got {value!r}")

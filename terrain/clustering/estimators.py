@@ -16,7 +16,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils.validation import check_is_fitted
 
-from terrain.clustering._validation import as_features
+from terrain.clustering._validation import as_features, check_positive_int_or_none
 from scipy.spatial.distance import cdist
 
 from terrain.clustering.affinity import SCALES, DistanceScale, standardise
@@ -36,11 +36,6 @@ def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
                          "the scene's class count before fitting)")
     if n_clusters != "auto" and not (isinstance(n_clusters, (int, np.integer)) and n_clusters >= 1):
         raise ValueError(f"{name} must be a positive int or 'auto', got {n_clusters!r}")
-
-
-def _check_max_em_frames(value) -> None:
-    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
-        raise ValueError(f"max_em_frames must be a positive int or None, got {value!r}")
 
 
 def _check_enough_frames(n_clusters, n_frames: int) -> None:
@@ -217,7 +212,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if isinstance(self.min_cluster_share, bool) or not isinstance(self.min_cluster_share, (int, float)) \
                 or not 0.0 <= self.min_cluster_share < 1.0:
             raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
-        _check_max_em_frames(self.max_em_frames)
+        check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):
@@ -342,7 +337,7 @@ class FrameClustering(ClusterMixin, BaseEstimator):
         if not self.feature_keys or set(self.feature_keys) - set(LATENT_KEYS):
             raise ValueError(f"feature_keys must be a non-empty subset of {LATENT_KEYS}, got {list(self.feature_keys)}")
         _check_n_clusters(self.n_clusters)
-        _check_max_em_frames(self.max_em_frames)
+        check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         Z = np.hstack(_features(X, self.feature_keys))
         _check_enough_frames(self.n_clusters, len(Z))
         if self.method == "em":

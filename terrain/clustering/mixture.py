@@ -11,6 +11,8 @@ from sklearn.metrics import silhouette_score
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
+from terrain.clustering._validation import check_positive_int_or_none
+
 
 # The labels of the last few fits, by (data, parameters). A run's clustering stage fits the same EM several times
 # on the same latents: `ours` and `ours_no_switch` share their sequence EM, `ours_unscaled`, `ours_plus` and the
@@ -35,9 +37,7 @@ def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full
     it, so an hour-long drive costs what a few minutes do; None fits on all rows. The component count is capped
     by the rows fitted on, and ``"auto"``'s BIC is that of the sample."""
     X = np.asarray(X)
-    if max_fit_rows is not None and (isinstance(max_fit_rows, bool) or not isinstance(max_fit_rows, (int, np.integer))
-                                     or max_fit_rows < 1):
-        raise ValueError(f"max_fit_rows must be a positive int or None, got {max_fit_rows!r}")
+    check_positive_int_or_none(max_fit_rows, "max_fit_rows")
     seeded = isinstance(random_state, (int, np.integer))  # an unseeded or Generator-seeded fit is not a function
     key = _fingerprint(X, n_components, covariance_type, int(random_state), max_components, n_init,
                        max_fit_rows) if seeded else None
@@ -46,8 +46,8 @@ def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full
         return _MEMO[key].copy()
     step = -(-len(X) // max_fit_rows) if max_fit_rows else 1
     sample = X[::step]
-    # One BLAS thread: EM's per-component products are small, and OpenBLAS's threads made these fits ~3x slower
-    # on the 2-core machine (same labels; docs/BENCHMARKS.md, clustering).
+    # One BLAS thread: EM's per-component products are small, and OpenBLAS's threads made these fits several
+    # times slower on the 2-core machine (same labels; docs/BENCHMARKS.md, clustering).
     with threadpool_limits(limits=1, user_api="blas"):
         if n_components == "auto":
             fits = [_gmm(sample, k, covariance_type, random_state, n_init)
