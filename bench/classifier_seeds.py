@@ -57,11 +57,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--epochs", type=int, default=4, help="stages.classifier.max_epochs (the run may have had 0)")
+    ap.add_argument("--epochs", type=int, default=4, help="stages.classifier.max_epochs of every variant that does not set its own (the run may have had 0)")
     ap.add_argument("--variant", action="append", default=[], help="name=override,override (first = reference)")
     args = ap.parse_args()
     variants = dict(parse_variant(v) for v in args.variant) or {"config": []}
     base = OmegaConf.create(json.loads((args.run / "metrics.json").read_text())["config"])  # resolved at run time
+    base.stages.classifier.max_epochs = args.epochs  # before the variants, so that a variant may set its own
     result = PseudoLabels.load(args.run / "checkpoints" / "pseudo_labels.npz")
     print(f"run {args.run}: {base.data.scene.name}, run seed {base.seed}, {len(result.labels)} train frames, "
           f"pseudo labels' mapped accuracy {result.metrics.get('mapped_accuracy', float('nan')):.1f} %, "
@@ -72,7 +73,6 @@ def main() -> None:
             for name, overrides in variants.items():
                 cfg = OmegaConf.merge(base, OmegaConf.from_dotlist([o.lstrip("+") for o in overrides]))
                 cfg.paths.output_dir = tmp
-                cfg.stages.classifier.max_epochs = args.epochs
                 cfg.save_checkpoints = False
                 cfg.logger = None
                 cfg.trainer.enable_progress_bar = False
