@@ -1,6 +1,6 @@
 """Where the merge (eq. 3 + agglomerative) goes wrong, and which modality decides it, on finished runs' latents.
 
-    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_plus]
+    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_plus] [--visual-keys ...]
 
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split, fits ``--clusterer`` (a baseline name of conf/train.yaml, or ``ours`` =
@@ -13,7 +13,12 @@ weighted by frames x frames), prints:
 * of the different-class pairs that end in one cluster (wrong merges) and the same-class pairs that end in two
   (wrong splits), the share whose eq. 3 minimum is the visual distance (the rest: audio decides);
 * the NMI of the same agglomeration on those sequences with each distance in eq. 3's place, next to the
-  sequence ceiling (the best any merge of them can reach).
+  sequence ceiling (the best any merge of them can reach);
+* how much terrain each representation keeps on those sequences (``nn_<key>``): the frame-weighted share of
+  sequences whose nearest sequence from another stretch of ground truth (Euclidean, on sequence means of
+  z_audio, z_visual, the frames' colour and texture statistics ``image_stats``, each standardised) has the same
+  majority class. A merge has to join stretches that a representation whose neighbours are of other terrains
+  cannot tell apart.
 
 Ground truth is used only to score; it is the development tool for issue 8 (use development scene seeds).
 """
@@ -29,13 +34,17 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from sklearn.base import clone
+from scipy.spatial.distance import cdist
 from sklearn.metrics import roc_auc_score
 
 from terrain.callbacks import encode_split
-from terrain.clustering import FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi
+from terrain.clustering import (FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi,
+                                sequence_ids, sequence_means)
+from terrain.clustering.affinity import standardise
 from terrain.models import AudioVisualVAE
 
 RULES = ("audio", "visual", "min", "euclid", "max")
+NN_KEYS = ("audio", "visual", "image_stats")
 
 
 def combine(da: np.ndarray, dv: np.ndarray, rule: str) -> np.ndarray:
@@ -43,7 +52,23 @@ def combine(da: np.ndarray, dv: np.ndarray, rule: str) -> np.ndarray:
             "max": np.maximum(da, dv)}[rule]
 
 
-def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int) -> dict:
+def nearest_neighbour_agreement(features: np.ndarray, ids: np.ndarray, majority: np.ndarray,
+                                stretch: np.ndarray) -> float:
+    """Frame-weighted share of sequences whose nearest sequence mean from another stretch of ground truth has the
+    same majority class (%). Sequences of one stretch are left out as neighbours: they share its lighting and
+    surface, so they would be found alike even by a representation that cannot recognise the terrain elsewhere,
+    which is what the merge must do."""
+    means = sequence_means(standardise(features), ids)
+    d = cdist(means, means)
+    d[stretch[:, None] == stretch[None, :]] = np.inf
+    frames = np.bincount(ids)
+    found = np.isfinite(d).any(1)
+    hit = majority[d.argmin(1)] == majority
+    return 100 * float((frames * hit)[found].sum() / frames[found].sum())
+
+
+def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int,
+             features: dict[str, np.ndarray], drives: np.ndarray | None = None) -> dict:
     ids = fitted.sequence_ids_
     rows, da, dv = fitted.reference_distances()  # eq. 3's two scaled distances, as the fit combined them
     counts = np.bincount(ids)
@@ -63,12 +88,19 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
             out[f"nmi_{rule}"] = nmi(labels_true, seq[ids])
         else:
             out[f"nmi_{rule}"] = float("nan")
+    every = table.argmax(1)
+    # the ground-truth stretch (run of one class, within a drive) holding most of each sequence's frames
+    stretches = sequence_ids(labels_true, drives)
+    held = np.zeros((len(counts), int(stretches.max()) + 1))
+    np.add.at(held, (ids, stretches), 1)
+    for key in NN_KEYS:
+        out[f"nn_{key}"] = nearest_neighbour_agreement(features[key], ids, every, held.argmax(1))
     out.update(merge_errors(labels_true, ids, fitted.sequence_labels_, da, dv, rows))
     out["visual_share_w"] = float((weight * (dv < da)[iu]).sum() / weight.sum())  # weighted, unlike the logged one
     return out
 
 
-def main(roots: list[str], clusterer: str) -> None:
+def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None) -> None:
     baselines = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml").baselines
     rows = []
     for root in roots:
@@ -86,17 +118,22 @@ def main(roots: list[str], clusterer: str) -> None:
                 spec = OmegaConf.to_container(baselines[clusterer])
                 spec.pop("_target_")
                 est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
+            if visual_keys:
+                est.set_params(visual_keys=visual_keys)
             drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
             several = drives is not None and len(np.unique(drives)) > 1
             fitted = clone(est).fit(features, recording_ids=drives if several else None)
-            r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_), **diagnose(fitted, y, k)}
+            r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
+                 **diagnose(fitted, y, k, features, drives if several else None)}
             rows.append(r)
             print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
     cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
+            + [f"nn_{key}" for key in NN_KEYS]
             + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
                "wrong_split_visual_share"])
     print(f"\nclusterer {clusterer}; nmi_<rule>: the same sequences agglomerated on that distance; auc_<rule>: "
-          "same- vs different-class sequence pairs; shares weighted by frames x frames (visual_share_w: all pairs)\n")
+          "same- vs different-class sequence pairs; nn_<key>: sequences whose nearest sequence (on that key) is of "
+          "their class, frame-weighted; shares weighted by frames x frames (visual_share_w: all pairs)\n")
     print("| run | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
     if not rows:
         raise SystemExit(f"no runs with checkpoints/representation.ckpt below {roots}")
@@ -115,5 +152,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
     ap.add_argument("--clusterer", default="ours_plus", help="a baseline of conf/train.yaml, or 'ours'")
+    ap.add_argument("--visual-keys", nargs="+", default=None,
+                    help="replace the clusterer's visual_keys (e.g. visual image_stats)")
     args = ap.parse_args()
-    main(args.roots, args.clusterer)
+    main(args.roots, args.clusterer, args.visual_keys)

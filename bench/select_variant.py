@@ -43,6 +43,9 @@ for per in (1, 3, 6):
                                                           "proposal": "audio_visual"}
 # ours_plus with the camera-wheel lag estimated from the data (terrain.clustering.lag) and applied
 CANDIDATES["median x6 joint share0.05 lag"] = {**CANDIDATES["median x6 joint share0.05"], "lag_frames": "auto"}
+# ... with the frames' colour and texture statistics beside z_visual on eq. 3's visual side
+CANDIDATES["median x6 joint share0.05 stats"] = {**CANDIDATES["median x6 joint share0.05"],
+                                                 "visual_keys": ["visual", "image_stats"]}
 
 
 def main(roots: list[str], only: list[str] | None = None) -> None:

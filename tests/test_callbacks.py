@@ -46,7 +46,9 @@ def test_callback_hands_its_result_forward_and_leaves_the_datamodule_alone(tmp_p
                            cache_dir=str(data_dir / "cache"), batch_size=32, frame_stride=4, progress=False)
     model = AudioVisualVAE(visual={"channels": [8, 16, 32, 32]})
     cb = PseudoLabelCallback(FeatureSwitchingClustering(None), output_dir=tmp_path, log_embeddings=False,
-                             baselines={"audio_em": FrameClustering("em", ["audio"], None)})
+                             baselines={"audio_em": FrameClustering("em", ["audio"], None),
+                                        "with_stats": FeatureSwitchingClustering(None, visual_keys=["visual",
+                                                                                                 "image_stats"])})
     trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, callbacks=[cb])
     trainer.fit(model, datamodule=dm)
@@ -55,7 +57,9 @@ def test_callback_hands_its_result_forward_and_leaves_the_datamodule_alone(tmp_p
     # the labels are the clusterer's on the encoded train split, sized to the scene's class count
     again = FeatureSwitchingClustering(4).fit_predict(encode_split(model, dm, "train"))
     np.testing.assert_array_equal(result.labels, again)
-    assert set(result.metrics) >= {"nmi", "nmi_audio_em", "n_sequences", "mapped_accuracy"}
+    assert set(result.metrics) >= {"nmi", "nmi_audio_em", "nmi_with_stats", "n_sequences", "mapped_accuracy"}
+    # the frames' colour and texture statistics travel with the latents (a baseline needing them is not skipped)
+    assert result.features["image_stats"].shape == (240, 12) and not result.skipped_baselines
     rows = read_csv(tmp_path / "pseudo_labels.csv")
     assert len(rows) == 240 and [int(r["pseudo_label"]) for r in rows] == result.labels.tolist()
     assert [r["label"] for r in rows] == [dm.classes[c] for c in dm.labels("train")]

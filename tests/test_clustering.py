@@ -143,6 +143,10 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(min_cluster_share=1.0), r"min_cluster_share must be in \[0, 1\), got 1.0"),
     (FeatureSwitchingClustering(max_em_frames=0), "max_em_frames must be a positive int or None, got 0"),
     (FrameClustering("em", ["audio"], max_em_frames=2.5), "max_em_frames must be a positive int or None, got 2.5"),
+    (FeatureSwitchingClustering(visual_keys="visual"), "visual_keys must be a non-empty list of distinct feature "
+                                                       "keys other than 'audio'.*got 'visual'"),
+    (FeatureSwitchingClustering(visual_keys=["visual", "audio"]), "visual_keys must be a non-empty list"),
+    (FeatureSwitchingClustering(visual_keys=[]), r"visual_keys must be a non-empty list.*got \[\]"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
@@ -162,6 +166,27 @@ def test_bad_features():
         FrameClustering("em", ["audio"], 2).fit({"audio": np.full((4, 2), np.nan)})
     with pytest.raises(TypeError, match="X must be a mapping of feature key"):
         FrameClustering("em", ["audio"], 2).fit(np.zeros((4, 2)))
+
+
+def test_a_second_visual_descriptor_joins_eq3s_visual_side():
+    """Four stretches A1 B1 A2 B2, each with its own sound (audio says every pair is alike far apart). z_visual
+    puts each stretch nearer the other terrain's neighbour (1-D means 0, 1, 2.2, 3.2), the frame statistics
+    separate A from B: with visual_keys ["visual", "image_stats"] the terrains are found, with ["visual"] the
+    merge pairs neighbours. Catches the extra key being ignored, or not standardised (its spread is 1/10 of
+    z_visual's here, so unscaled it would not count)."""
+    rng = np.random.default_rng(0)
+    block = np.repeat(np.arange(4), 60)
+    truth = block % 2
+    feats = {"audio": 5.0 * np.eye(4)[block] + rng.normal(0, 0.05, (240, 4)),
+             "visual": 10.0 * np.array([0.0, 1.0, 2.2, 3.2])[block, None] + rng.normal(0, 0.05, (240, 1)),
+             "image_stats": np.array([[0.0] * 3, [0.3] * 3])[truth] + rng.normal(0, 0.005, (240, 3))}
+    kw = dict(n_sequence_components=4, scale="median")
+    both = FeatureSwitchingClustering(2, visual_keys=["visual", "image_stats"], **kw).fit(feats)
+    alone = FeatureSwitchingClustering(2, **kw).fit(feats)
+    assert both.n_sequences_ == alone.n_sequences_ == 4
+    assert nmi(truth, both.labels_) == pytest.approx(100.0) and nmi(truth, alone.labels_) == pytest.approx(0.0)
+    with pytest.raises(ValueError, match=r"X lacks feature keys \['image_stats'\]"):
+        both.fit({"audio": feats["audio"], "visual": feats["visual"]})
 
 
 def _two_terrains(seed: int = 0) -> dict[str, np.ndarray]:

@@ -118,4 +118,7 @@ def test_baselines_scored_beside_every_run_are_the_experiments_of_that_name(name
     """`cluster/nmi_<name>` on an `ours` run must mean what `experiment=<name>` would cluster with."""
     own = instantiate(hydra_cfg(f"experiment={name}").clustering, _convert_="all")
     baseline = instantiate(hydra_cfg("experiment=ours").baselines[name], _convert_="all")
-    assert type(baseline) is type(own) and baseline.get_params() == own.get_params()
+    def params(estimator):  # a tuple default and a config's list of the same keys are the same setting
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in estimator.get_params().items()}
+
+    assert type(baseline) is type(own) and params(baseline) == params(own)

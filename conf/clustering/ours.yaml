@@ -19,5 +19,6 @@ anchor_frames: 0         # sequences shorter than this join the nearest long one
 min_cluster_share: 0.0   # no cluster below this share of the frames: the tree is cut finer, light clusters join (0 = off)
 max_sequences: 2000      # memory bound: at most this many (the longest) sequences enter eq. 3's matrix
 max_em_frames: 10000     # time bound: above it the sequence EM is fitted on every n-th frame (null = all)
+visual_keys: [visual]    # eq. 3's visual side: [visual] (z_visual) or [visual, image_stats] (+ colour/texture statistics)
 max_clusters: 10
 random_state: ${seed}

@@ -26,13 +26,18 @@ from terrain.clustering import HungarianMap, merge_errors, nmi, sequence_ceiling
 from terrain.inference import map_batches
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
+from terrain.models.components import IMAGE_STATS_KEY, image_statistics
 
 log = RankedLogger(__name__)
 
 
 def encode_split(module: L.LightningModule, datamodule, split: str = "train") -> dict[str, np.ndarray]:
-    """The representation's features of every frame of a split, in time order, by feature key."""
-    return map_batches(module, datamodule.frames_dataloader(split), module.encode)
+    """The representation's features of every frame of a split, in time order, by feature key, and the frames'
+    colour and texture statistics (``image_stats``: not learned; what ours_plus adds to the visual latent)."""
+    def encode(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {**module.encode(batch), IMAGE_STATS_KEY: image_statistics(batch["image"])}
+
+    return map_batches(module, datamodule.frames_dataloader(split), encode)
 
 
 def for_scene(clusterer: Any, n_classes: int) -> Any:

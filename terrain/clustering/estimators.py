@@ -2,7 +2,8 @@
 work; ``fit`` validates; ``fit_predict`` comes from :class:`~sklearn.base.ClusterMixin`).
 
 ``X`` is a mapping of per-frame latent features in time order, keyed by *feature key*: ``{"audio": (N, da),
-"visual": (N, dv)}`` from the VAEs, ``{"vade_posterior": (N, K)}`` from VaDE. Each estimator names the keys it needs
+"visual": (N, dv)}`` from the VAEs (with ``"image_stats": (N, 12)``, the frames' colour and texture statistics
+from terrain.callbacks.encode_split), ``{"vade_posterior": (N, K)}`` from VaDE. Each estimator names the keys it needs
 in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a representation does not produce.
 """
 
@@ -145,6 +146,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         (terrain.clustering.agglomerative; a warning where no cut can). Unlike ``anchor_frames`` it also catches
         a group of outlier sequences.
 
+    visual_keys : sequence of str
+        The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
+        ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
+        (terrain.models.components.image_statistics), each standardised and concatenated, for the texture the
+        visual VAE does not keep.
+
     Attributes
     ----------
     labels_ : ndarray of shape (n_frames,)
@@ -169,15 +176,15 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         NMI gain of the estimated lag over none (NaN unless estimated).
     """
 
-    feature_keys = LATENT_KEYS
-
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
                  covariance_type: str = "full", linkage: str = "average", switching: bool = True, scale: str = "none",
                  min_sequence_frames: int = 1, anchor_frames: int = 0, components_per_cluster: int = 1,
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
-                 min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000):
+                 min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
+                 visual_keys: Sequence[str] = ("visual",)):
         self.n_clusters = n_clusters
+        self.visual_keys = visual_keys
         self.n_sequence_components = n_sequence_components
         self.max_sequences = max_sequences
         self.components_per_cluster = components_per_cluster
@@ -196,8 +203,19 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.max_clusters = max_clusters
         self.random_state = random_state
 
+    @property
+    def feature_keys(self) -> tuple[str, ...]:
+        """What ``fit`` reads from X (the pseudo-label callback skips a baseline whose keys are missing)."""
+        keys = self.visual_keys
+        if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys \
+                or not all(isinstance(k, str) for k in keys) or "audio" in keys or len(set(keys)) != len(keys):
+            raise ValueError("visual_keys must be a non-empty list of distinct feature keys other than 'audio' "
+                             f"(e.g. ['visual'] or ['visual', 'image_stats']), got {keys!r}")
+        return ("audio", *keys)
+
     def _validate(self) -> None:
         _check_n_clusters(self.n_clusters)
+        self.feature_keys  # noqa: B018 (validates visual_keys)
         if self.n_sequence_components is not None:
             _check_n_clusters(self.n_sequence_components, "n_sequence_components")
         if self.linkage not in LINKAGES:
@@ -229,7 +247,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         """``recording_ids`` (n_frames,): the drive of each frame, when a split holds several; sequences and the
         lag shift then stay within each drive."""
         self._validate()
-        za, zv = _features(X, self.feature_keys)
+        za, *visual = _features(X, self.feature_keys)
+        # several visual descriptors: each standardised (unit expected squared norm), so that each weighs alike
+        zv = visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
