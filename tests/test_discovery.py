@@ -270,3 +270,32 @@ def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
     visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
     assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
     assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation (docs/RESULTS.md, 'How much terrain each representation "
+                   "keeps'): the second descriptor's noise cuts the sequences shorter and the structureless audio "
+                   "then decides most wrong merges; no label-free weighting stops it yet. Flip this when one does")
+@pytest.mark.parametrize("seed", [0, 1])
+def test_image_stats_on_the_visual_side_keep_the_weak_cue_guarantee(seed):
+    """The pure-noise-audio scene above, with image statistics as a second, equally noisy view of the terrain
+    (as statistics of the same frames would be): ours_plus with visual_keys [visual, image_stats] should stay
+    within 5 NMI of visual-only EM. It does not yet, which is why the option is not in ours_plus."""
+    from pathlib import Path
+
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+    from scipy.ndimage import uniform_filter1d
+
+    from terrain.clustering import FrameClustering
+
+    rng = np.random.default_rng(seed)
+    truth = np.repeat(rng.integers(0, 3, 30), rng.integers(40, 120, 30))
+    zv = 3.0 * np.eye(3)[truth] + rng.normal(0, 0.6, (len(truth), 3))
+    za = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    stats = np.eye(3)[truth] @ rng.normal(size=(3, 12)) + rng.normal(0, 1.0, (len(truth), 12))
+    X = {"audio": za / za.std(0), "visual": zv, "image_stats": stats}
+    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
+    conf.seed = seed
+    plus = instantiate(conf.baselines.ours_plus, n_clusters=3, visual_keys=["visual", "image_stats"]).fit(X)
+    visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
+    assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
