@@ -63,6 +63,8 @@ def nearest_neighbour_agreement(features: np.ndarray, ids: np.ndarray, majority:
     d[stretch[:, None] == stretch[None, :]] = np.inf
     frames = np.bincount(ids)
     found = np.isfinite(d).any(1)
+    if not found.any():  # one stretch of ground truth: no neighbour from another
+        return float("nan")
     hit = majority[d.argmin(1)] == majority
     return 100 * float((frames * hit)[found].sum() / frames[found].sum())
 
@@ -132,8 +134,8 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
             + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
                "wrong_split_visual_share"])
     print(f"\nclusterer {clusterer}; nmi_<rule>: the same sequences agglomerated on that distance; auc_<rule>: "
-          "same- vs different-class sequence pairs; nn_<key>: sequences whose nearest sequence (on that key) is of "
-          "their class, frame-weighted; shares weighted by frames x frames (visual_share_w: all pairs)\n")
+          "same- vs different-class sequence pairs; nn_<key>: sequences whose nearest sequence from another stretch "
+          "(on that key) is of their class, frame-weighted; shares weighted by frames x frames (visual_share_w: all pairs)\n")
     print("| run | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
     if not rows:
         raise SystemExit(f"no runs with checkpoints/representation.ckpt below {roots}")

@@ -66,3 +66,15 @@ def test_callback_hands_its_result_forward_and_leaves_the_datamodule_alone(tmp_p
     dm.install_pseudo_labels(result.labels)
     batch = next(iter(dm.stage_dataloader("classifier")))
     np.testing.assert_array_equal(batch["pseudo_label"].numpy(), result.labels[batch["index"].numpy()])
+
+
+def test_image_statistics_refuse_what_is_not_a_batch_of_rgb_images():
+    import torch
+
+    from terrain.models.components import image_statistics
+
+    assert image_statistics(torch.rand(5, 3, 8, 6)).shape == (5, 12)
+    for shape in ((3, 8, 8), (2, 1, 8, 8), (2, 3, 1, 8)):
+        with pytest.raises(ValueError, match=r"images must have shape \(batch, 3, height, width\) with height and "
+                                             rf"width >= 2, got \({', '.join(map(str, shape))}\)"):
+            image_statistics(torch.zeros(shape))

@@ -272,7 +272,7 @@ def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
     assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation (docs/RESULTS.md, 'How much terrain each representation "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known limitation (docs/RESULTS.md, 'How much terrain each representation "
                    "keeps'): the second descriptor's noise cuts the sequences shorter and the structureless audio "
                    "then decides most wrong merges; no label-free weighting stops it yet. Flip this when one does")
 @pytest.mark.parametrize("seed", [0, 1])

@@ -33,7 +33,8 @@ log = RankedLogger(__name__)
 
 def encode_split(module: L.LightningModule, datamodule, split: str = "train") -> dict[str, np.ndarray]:
     """The representation's features of every frame of a split, in time order, by feature key, and the frames'
-    colour and texture statistics (``image_stats``: not learned; what ours_plus adds to the visual latent)."""
+    colour and texture statistics (``image_stats``: not learned; what ``visual_keys: [visual, image_stats]`` adds
+    to eq. 3's visual side, in no experiment by default)."""
     def encode(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {**module.encode(batch), IMAGE_STATS_KEY: image_statistics(batch["image"])}
 
@@ -61,7 +62,7 @@ class PseudoLabels:
     labels: np.ndarray  # (N,) int64 cluster id per train frame
     audio_labels: np.ndarray | None  # (N,) the sequence EM's component per frame, where the clusterer has one
     sequence_ids: np.ndarray | None  # (N,) sequence index per frame, where the clusterer has sequences
-    features: dict[str, np.ndarray]  # the encoded train frames the clusterer saw, by feature key
+    features: dict[str, np.ndarray]  # the train frames as the clusterers saw them (latents, image_stats), by key
     baseline_labels: dict[str, np.ndarray] = field(default_factory=dict)
     skipped_baselines: list[str] = field(default_factory=list)  # need feature keys the representation lacks
     metrics: dict[str, float] = field(default_factory=dict)
@@ -250,5 +251,7 @@ class PseudoLabelCallback(L.Callback):
         header = ["frame", "pseudo label"] + (["ground truth"] if truth is not None else [])
         meta = [[str(i), str(result.labels[i])] + ([dm.classes[truth[i]]] if truth is not None else []) for i in pick]
         for key, z in result.features.items():
+            if key == IMAGE_STATS_KEY:  # not a latent: twelve pixel statistics, no projector view needed
+                continue
             writer.add_embedding(torch.from_numpy(z[pick]), metadata=meta, metadata_header=header, label_img=thumbs,
                                  tag=f"latent_{key}", global_step=trainer.global_step)

@@ -248,7 +248,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         lag shift then stay within each drive."""
         self._validate()
         za, *visual = _features(X, self.feature_keys)
-        # several visual descriptors: each standardised (unit expected squared norm), so that each weighs alike
+        # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike in
+        # eq. 3's distances; the joint proposal (and scale="zscore") standardise the joined columns again, where
+        # each then weighs by its number of columns
         zv = visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):

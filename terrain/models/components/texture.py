@@ -22,8 +22,9 @@ def image_statistics(images: torch.Tensor) -> torch.Tensor:
     >>> image_statistics(torch.cat([flat, stripes]))[:, [0, 3, 6, 9]].tolist()
     [[0.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 1.0]]
     """
-    if images.ndim != 4 or images.shape[1] != 3:
-        raise ValueError(f"images must have shape (batch, 3, height, width), got {tuple(images.shape)}")
+    if images.ndim != 4 or images.shape[1] != 3 or min(images.shape[2:]) < 2:
+        raise ValueError("images must have shape (batch, 3, height, width) with height and width >= 2, got "
+                         f"{tuple(images.shape)}")
     x = images.float()
     return torch.cat([x.mean((2, 3)), x.std((2, 3), unbiased=False),
                       (x[:, :, 1:] - x[:, :, :-1]).abs().mean((2, 3)),
