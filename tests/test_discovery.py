@@ -244,6 +244,18 @@ def test_share_bound_keeps_the_heaviest_clusters_of_the_coarsest_cut_that_has_th
     assert np.bincount(exact).tolist() == [92, 8]
 
 
+def _pure_noise_audio_scene(seed: int):
+    """Three terrains in 30 stretches; vision separates them, the audio is smooth noise (as MFCCs of overlapping
+    2.8 s windows are). Returns the generator too, for draws that follow."""
+    from scipy.ndimage import uniform_filter1d
+
+    rng = np.random.default_rng(seed)
+    truth = np.repeat(rng.integers(0, 3, 30), rng.integers(40, 120, 30))
+    zv = 3.0 * np.eye(3)[truth] + rng.normal(0, 0.6, (len(truth), 3))
+    za = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    return rng, truth, zv, za
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
     """Audio without terrain information (smooth noise, as MFCCs of overlapping 2.8 s windows are): the shipped
@@ -253,14 +265,10 @@ def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
 
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
-    from scipy.ndimage import uniform_filter1d
 
     from terrain.clustering import FrameClustering
 
-    rng = np.random.default_rng(seed)
-    truth = np.repeat(rng.integers(0, 3, 30), rng.integers(40, 120, 30))
-    zv = 3.0 * np.eye(3)[truth] + rng.normal(0, 0.6, (len(truth), 3))
-    za = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    _, truth, zv, za = _pure_noise_audio_scene(seed)
     X = {"audio": za / za.std(0), "visual": zv}
     conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
     conf.seed = seed
@@ -284,14 +292,10 @@ def test_image_stats_on_the_visual_side_keep_the_weak_cue_guarantee(seed):
 
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
-    from scipy.ndimage import uniform_filter1d
 
     from terrain.clustering import FrameClustering
 
-    rng = np.random.default_rng(seed)
-    truth = np.repeat(rng.integers(0, 3, 30), rng.integers(40, 120, 30))
-    zv = 3.0 * np.eye(3)[truth] + rng.normal(0, 0.6, (len(truth), 3))
-    za = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    rng, truth, zv, za = _pure_noise_audio_scene(seed)
     stats = np.eye(3)[truth] @ rng.normal(size=(3, 12)) + rng.normal(0, 1.0, (len(truth), 12))
     X = {"audio": za / za.std(0), "visual": zv, "image_stats": stats}
     conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
