@@ -76,7 +76,8 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
     counts = np.bincount(ids)
     table = np.zeros((len(counts), int(labels_true.max()) + 1))
     np.add.at(table, (ids, labels_true), 1)
-    majority, frames = table.argmax(1)[rows], counts[rows]
+    every = table.argmax(1)  # each sequence's majority class
+    majority, frames = every[rows], counts[rows]
     iu = np.triu_indices(len(rows), k=1)
     same = (majority[:, None] == majority[None, :])[iu]
     weight = (frames[:, None] * frames[None, :]).astype(float)[iu]
@@ -90,7 +91,6 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
             out[f"nmi_{rule}"] = nmi(labels_true, seq[ids])
         else:
             out[f"nmi_{rule}"] = float("nan")
-    every = table.argmax(1)
     # the ground-truth stretch (run of one class, within a drive) holding most of each sequence's frames
     stretches = sequence_ids(labels_true, drives)
     held = np.zeros((len(counts), int(stretches.max()) + 1))
