@@ -42,6 +42,9 @@ def simulate(n_frames: int, n_classes: int = 4, dim: int = 16, seed: int = 0) ->
         drift = np.cumsum(rng.standard_normal((n_frames, dim)) * 0.01, axis=0)
         drift -= np.repeat(drift[::3000], 3000, axis=0)[:n_frames]  # drift stays local (re-centred every 100 s)
         out[key] = (means[labels] + drift + noise * rng.standard_normal((n_frames, dim))).astype(np.float32)
+    # the frames' colour and texture statistics (12 per frame), which ours_plus reads beside z_visual
+    out["image_stats"] = (rng.standard_normal((n_classes, 12))[labels]
+                          + rng.standard_normal((n_frames, 12))).astype(np.float32)
     return out
 
 

@@ -18,7 +18,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from terrain.callbacks import encode_split
-from terrain.clustering import FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
+from terrain.clustering import ConsensusClustering, FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
 from terrain.models import AudioVisualVAE
 from terrain.report import _fmt as mean_sd
 
@@ -46,6 +46,23 @@ CANDIDATES["median x6 joint share0.05 lag"] = {**CANDIDATES["median x6 joint sha
 # ... with the frames' colour and texture statistics beside z_visual on eq. 3's visual side
 CANDIDATES["median x6 joint share0.05 stats"] = {**CANDIDATES["median x6 joint share0.05"],
                                                  "visual_keys": ["visual", "image_stats"]}
+# a consensus over nine fits with neighbouring settings (4/6/8 components per type x 3 seeds, one restart each;
+# terrain.clustering.ConsensusClustering), of the member with and without the statistics: a "consensus" entry
+# holds the consensus's own parameters, the rest the member's
+_MEMBER = {"scale": "median", "proposal": "audio_visual", "n_init": 1, "min_cluster_share": 0.05}
+_CONSENSUS = {"components_per_cluster": [4, 6, 8], "n_seeds": 3, "min_cluster_share": 0.05}
+CANDIDATES["consensus x4,6,8 joint share0.05"] = {**_MEMBER, "consensus": _CONSENSUS}
+CANDIDATES["consensus x4,6,8 joint share0.05 stats"] = {**_MEMBER, "visual_keys": ["visual", "image_stats"],
+                                                        "consensus": _CONSENSUS}
+
+
+def make(params: dict, k: int, seed: int):
+    """The candidate's clusterer for a scene of k classes and a run of that seed."""
+    params = dict(params)
+    consensus = params.pop("consensus", None)
+    if consensus is None:
+        return FeatureSwitchingClustering(k, random_state=seed, **params)
+    return ConsensusClustering(FeatureSwitchingClustering(**params), n_clusters=k, random_state=seed, **consensus)
 
 
 def main(roots: list[str], only: list[str] | None = None) -> None:
@@ -73,7 +90,7 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
                 if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
                     scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
             for name, params in candidates.items():
-                fitted = FeatureSwitchingClustering(k, random_state=int(cfg.seed), **params).fit(features)
+                fitted = make(params, k, int(cfg.seed)).fit(features)
                 scores[name].append(nmi(dm.labels("train"), fitted.labels_))
                 scene.setdefault(name, []).append(scores[name][-1])
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)

@@ -44,7 +44,14 @@ baselines:
   # the clustering of experiment=<name> (tests/test_configs.py checks they agree)
   ours_unscaled: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: none, components_per_cluster: 1, n_init: 1, n_clusters: null, random_state: "${seed}"}
   ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, scale: median, components_per_cluster: 3, n_init: 3, n_clusters: null, random_state: "${seed}"}
-  ours_plus: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, proposal: audio_visual, components_per_cluster: 6, n_init: 3, min_cluster_share: 0.05, n_clusters: null, random_state: "${seed}"}
+  ours_plus:
+    _target_: terrain.clustering.ConsensusClustering
+    components_per_cluster: [4, 6, 8]
+    n_seeds: 3
+    min_cluster_share: 0.05
+    n_clusters: null
+    random_state: "${seed}"
+    estimator: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, proposal: audio_visual, n_init: 1, min_cluster_share: 0.05, visual_keys: [visual, image_stats], n_clusters: null}
 
 # After every epoch (checkpoints/<stage>.ckpt, with the random generators' states): what `resume` continues from.
 save_checkpoints: true

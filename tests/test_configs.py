@@ -11,6 +11,7 @@ from hydra.utils import get_class, instantiate
 from lightning.pytorch.accelerators import CPUAccelerator
 from lightning.pytorch.strategies import DDPStrategy, SingleDeviceStrategy
 from omegaconf import OmegaConf
+from sklearn.base import BaseEstimator
 
 from helpers import CONF
 
@@ -118,7 +119,9 @@ def test_baselines_scored_beside_every_run_are_the_experiments_of_that_name(name
     """`cluster/nmi_<name>` on an `ours` run must mean what `experiment=<name>` would cluster with."""
     own = instantiate(hydra_cfg(f"experiment={name}").clustering, _convert_="all")
     baseline = instantiate(hydra_cfg("experiment=ours").baselines[name], _convert_="all")
-    def params(estimator):  # a tuple default and a config's list of the same keys are the same setting
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in estimator.get_params().items()}
+    def params(estimator):  # a tuple default and a config's list of the same keys are the same setting; a member
+        # estimator is compared by its own parameters (get_params(deep=True) lists them as estimator__<name>)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in estimator.get_params().items()
+                if not isinstance(v, BaseEstimator)}
 
     assert type(baseline) is type(own) and params(baseline) == params(own)

@@ -258,36 +258,12 @@ def _pure_noise_audio_scene(seed: int):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
-    """Audio without terrain information (smooth noise, as MFCCs of overlapping 2.8 s windows are): the shipped
-    ours_plus (from conf/train.yaml, the same as experiment=ours_plus) stays within 5 NMI of visual-only EM, while
-    the paper's audio-proposed sequences cut across terrains and cost ours 25+ NMI."""
-    from pathlib import Path
-
-    from hydra.utils import instantiate
-    from omegaconf import OmegaConf
-
-    from terrain.clustering import FrameClustering
-
-    _, truth, zv, za = _pure_noise_audio_scene(seed)
-    X = {"audio": za / za.std(0), "visual": zv}
-    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
-    conf.seed = seed
-    plus = instantiate(conf.baselines.ours_plus, n_clusters=3).fit(X)
-    ours = instantiate(OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "clustering" / "ours.yaml"),
-                       n_clusters=3, random_state=seed).fit(X)  # experiment=ours's clustering
-    visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
-    assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
-    assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known limitation (docs/RESULTS.md, 'How much terrain each representation "
-                   "keeps'): the second descriptor's noise cuts the sequences shorter and the structureless audio "
-                   "then decides most wrong merges; no label-free weighting stops it yet. Flip this when one does")
-@pytest.mark.parametrize("seed", [0, 1])
-def test_image_stats_on_the_visual_side_keep_the_weak_cue_guarantee(seed):
-    """The pure-noise-audio scene above, with image statistics as a second, equally noisy view of the terrain
-    (as statistics of the same frames would be): ours_plus with visual_keys [visual, image_stats] should stay
-    within 5 NMI of visual-only EM. It does not yet, which is why the option is not in ours_plus."""
+    """Audio without terrain information (smooth noise, as MFCCs of overlapping 2.8 s windows are), and image
+    statistics as a second, equally noisy view of the terrain (as statistics of the same frames would be): the
+    shipped ours_plus (from conf/train.yaml, the same as experiment=ours_plus) stays within 5 NMI of visual-only
+    EM, while the paper's audio-proposed sequences cut across terrains and cost ours 25+ NMI. Catches a proposal
+    that lets the statistics' noise cut the sequences (then the noise audio decides the merges: 75.7 for one
+    fit of seed 1 before the proposal read z_visual alone) and a consensus that follows its worst member."""
     from pathlib import Path
 
     from hydra.utils import instantiate
@@ -300,6 +276,9 @@ def test_image_stats_on_the_visual_side_keep_the_weak_cue_guarantee(seed):
     X = {"audio": za / za.std(0), "visual": zv, "image_stats": stats}
     conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
     conf.seed = seed
-    plus = instantiate(conf.baselines.ours_plus, n_clusters=3, visual_keys=["visual", "image_stats"]).fit(X)
+    plus = instantiate(conf.baselines.ours_plus, n_clusters=3).fit(X)
+    ours = instantiate(OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "clustering" / "ours.yaml"),
+                       n_clusters=3, random_state=seed).fit(X)  # experiment=ours's clustering
     visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
     assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
+    assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25

@@ -113,7 +113,7 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
-    applied camera-wheel lag, and for synthetic scenes the cap of a lag-blind audio-led labelling
+    applied camera-wheel lag, how much a consensus's members agree (``consensus_agreement``), and for synthetic scenes the cap of a lag-blind audio-led labelling
     (``lag_ceiling_nmi``, from scene.yaml).
     """
     n_frames = len(next(iter(features.values())))
@@ -140,7 +140,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                           baseline_labels=baseline_labels, skipped_baselines=skipped)
     metrics = {"n_clusters": float(result.n_clusters)}
     for key, attr in (("n_sequences", "n_sequences_"), ("switch_visual_share", "visual_share_"),
-                      ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_")):
+                      ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_"),
+                      ("consensus_agreement", "member_agreement_")):
         if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
             metrics[key] = float(getattr(model, attr))
     if lag_ceiling_nmi is not None:

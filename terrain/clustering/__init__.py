@@ -6,6 +6,7 @@ them into the clusterers the configs name; ``metrics`` evaluates and ``diagnosti
 
 from terrain.clustering.affinity import concat_distance, pairwise_distances, switching_distance
 from terrain.clustering.agglomerative import agglomerate, weighted_silhouette
+from terrain.clustering.consensus import ConsensusClustering
 from terrain.clustering.diagnostics import merge_errors, sequence_ceiling_nmi, visual_share
 from terrain.clustering.estimators import FeatureSwitchingClustering, FrameClustering, PosteriorArgmax
 from terrain.clustering.lag import LagEstimate, estimate_lag, shift_earlier
@@ -15,7 +16,7 @@ from terrain.clustering.sequences import merge_short_sequences, sequence_bounds,
 
 __all__ = [
     "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
-    "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "nmi", "fit_gmm",
+    "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
     "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier",
 ]

@@ -131,3 +131,15 @@ def _fit(D: np.ndarray, k: int, linkage: str) -> np.ndarray:
         return np.zeros(len(D), dtype=np.int64)
     model = AgglomerativeClustering(n_clusters=k, metric="precomputed", linkage=linkage)
     return model.fit_predict(D).astype(np.int64)
+
+
+def join_nearest(distance, rows: np.ndarray, anchor_labels: np.ndarray, block: int = 1024) -> np.ndarray:
+    """Labels for ``rows`` outside an agglomerative step: each joins the cluster whose members (the anchors,
+    labelled ``anchor_labels``) it is closest to on average. ``distance(rows)`` gives the (len(rows), n_anchors)
+    block; blocks of ``block`` rows keep memory at O(block x anchors)."""
+    ks = np.unique(anchor_labels)
+    out = np.empty(len(rows), dtype=np.int64)
+    for start in range(0, len(rows), block):
+        d = distance(rows[start:start + block])
+        out[start:start + block] = ks[np.stack([d[:, anchor_labels == k].mean(1) for k in ks], axis=1).argmin(1)]
+    return out

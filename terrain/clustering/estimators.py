@@ -21,7 +21,7 @@ from terrain.clustering._validation import as_features, check_positive_int_or_no
 from scipy.spatial.distance import cdist
 
 from terrain.clustering.affinity import SCALES, DistanceScale, standardise
-from terrain.clustering.agglomerative import LINKAGES, agglomerate
+from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
@@ -106,7 +106,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     proposal : {"audio", "audio_visual"}
         Which latents the sequence EM runs on: z_audio (the paper), or (not in the paper) both, each standardised
         (z-scored, divided by sqrt(dimensions)) and concatenated, so that a change either modality sees starts a
-        sequence and a weak audio cue cannot propose the sequences alone.
+        sequence and a weak audio cue cannot propose the sequences alone. The visual latents there are z_visual
+        (``visual_keys[0]``) alone: further descriptors' per-frame noise cut the sequences shorter and let a
+        structureless audio channel decide the merges (docs/RESULTS.md, "A consensus over neighbouring fits").
     covariance_type : str
         Of the sequence EM (scikit-learn's GaussianMixture).
     linkage : {"average", "complete", "single"}
@@ -150,7 +152,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
         (terrain.models.components.image_statistics), each standardised and concatenated, for the texture the
-        visual VAE does not keep.
+        visual VAE does not keep. Only eq. 3 reads the further keys; the joint proposal reads the first.
 
     Attributes
     ----------
@@ -249,8 +251,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self._validate()
         za, *visual = _features(X, self.feature_keys)
         # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike in
-        # eq. 3's distances; the joint proposal (and scale="zscore") standardise the joined columns again, where
-        # each then weighs by its number of columns
+        # eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs by its
+        # number of columns); the joint proposal reads z_visual alone (visual_keys[0])
         zv = visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
@@ -265,7 +267,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             lag = estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), k, self.random_state, blocks)
             self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
-        proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(zv)])
+        proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(visual[0])])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                      self.max_clusters, self.n_init, self.max_em_frames)
         smoothed = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
@@ -293,12 +295,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         labels = np.empty(len(counts), dtype=np.int64)
         labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters,
                                  self.min_cluster_share)
-        rest = np.flatnonzero(~anchors)
-        ks = np.unique(labels[ia])
-        for start in range(0, len(rest), 1024):  # the others join the cluster they are closest to on average
-            rows = rest[start:start + 1024]
-            d = distance(rows, ia)
-            labels[rows] = ks[np.stack([d[:, labels[ia] == k].mean(1) for k in ks], axis=1).argmin(1)]
+        rest = np.flatnonzero(~anchors)  # the others join the cluster they are closest to on average
+        labels[rest] = join_nearest(lambda rows: distance(rows, ia), rest, labels[ia])
         self.sequence_labels_ = labels
         self.labels_ = self.sequence_labels_[self.sequence_ids_]
         self.n_sequences_ = len(counts)

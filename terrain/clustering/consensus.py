@@ -1,0 +1,128 @@
+"""A consensus over fits of one sequence clusterer with neighbouring settings (not in the paper).
+
+One fit of eq. 1-3 swings by 20+ NMI between neighbouring EM component counts and seeds (issue 8, point 5; the
+member ranges in docs/RESULTS.md): which sequences the EM proposes and which single pair average linkage joins
+first decide a cluster. Evidence accumulation (Fred & Jain, IEEE TPAMI 27(6), 2005) keeps what the fits agree on:
+every frame gets one member label per fit, the frames are cut into the segments where no member changes label
+(so each member's sequences are unions of segments), two segments' distance is the share of members that put
+them in different clusters, and average linkage on that matrix (frame-weighted, with the share bound) gives the
+pseudo labels. Nothing in it looks at labels.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Mapping
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClusterMixin, clone
+
+from terrain.clustering.agglomerative import agglomerate, join_nearest
+from terrain.clustering.metrics import nmi
+from terrain.clustering.sequences import sequence_ids
+
+
+class ConsensusClustering(ClusterMixin, BaseEstimator):
+    """Fits ``estimator`` once per (EM components per terrain type, seed) and clusters the frames by how often
+    the fits agree.
+
+    Parameters
+    ----------
+    estimator : FeatureSwitchingClustering
+        The member; each fit is a clone with ``n_clusters``, ``components_per_cluster`` and ``random_state`` set.
+    n_clusters : int or "auto"
+        Of the members and of the consensus (``"auto"``: each picks its own count; the consensus by silhouette).
+    components_per_cluster : sequence of int
+        The members' EM components per terrain type (neighbouring settings).
+    n_seeds : int
+        Members per component count, seeded ``random_state``, ``random_state + 1``, ...
+    min_cluster_share : float
+        The consensus tree's share bound (terrain.clustering.agglomerative).
+    max_segments : int
+        Memory bound: at most this many (the heaviest) segments enter the S x S agreement matrix; the others join
+        the cluster they agree with most on average, as in FeatureSwitchingClustering's ``max_sequences``.
+    max_clusters : int
+        Upper bound for ``"auto"``.
+    random_state : int
+
+    Attributes
+    ----------
+    labels_ : ndarray of shape (n_frames,)
+    members_ : list of fitted estimators
+    sequence_ids_ : ndarray of shape (n_frames,)
+        Segment of every frame (runs where no member's label changes, cut at drive boundaries).
+    sequence_labels_ : ndarray of shape (n_sequences_,)
+    n_sequences_ : int
+        Segments.
+    n_clusters_ : int
+    visual_share_ : float
+        Mean over the members of the share of sequence pairs vision decides in eq. 3.
+    member_agreement_ : float
+        Mean NMI between two members' labels (100 = every fit agrees; a low value says the consensus had to
+        arbitrate).
+    """
+
+    def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
+                 n_seeds: int = 3, min_cluster_share: float = 0.05, max_segments: int = 2000,
+                 max_clusters: int = 10, random_state: int = 0):
+        self.estimator = estimator
+        self.n_clusters = n_clusters
+        self.components_per_cluster = components_per_cluster
+        self.n_seeds = n_seeds
+        self.min_cluster_share = min_cluster_share
+        self.max_segments = max_segments
+        self.max_clusters = max_clusters
+        self.random_state = random_state
+
+    @property
+    def feature_keys(self) -> tuple[str, ...]:
+        if self.estimator is None:
+            raise ValueError("estimator is None: give the member clusterer (e.g. FeatureSwitchingClustering)")
+        return tuple(self.estimator.feature_keys)
+
+    def _validate(self) -> None:
+        self.feature_keys  # noqa: B018 (validates estimator)
+        per = self.components_per_cluster
+        if isinstance(per, (str, bytes)) or not hasattr(per, "__len__") or not len(per) \
+                or not all(isinstance(p, (int, np.integer)) and p >= 1 for p in per):
+            raise ValueError(f"components_per_cluster must be a non-empty list of positive ints, got {per!r}")
+        for name in ("n_seeds", "max_segments"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if len(per) * self.n_seeds < 2:
+            raise ValueError(f"a consensus needs at least 2 members, got {len(per)} component count(s) x "
+                             f"{self.n_seeds} seed(s)")
+
+    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "ConsensusClustering":
+        self._validate()
+        self.members_ = [
+            clone(self.estimator).set_params(n_clusters=self.n_clusters, components_per_cluster=int(per),
+                                             random_state=self.random_state + seed).fit(X, recording_ids=recording_ids)
+            for per in self.components_per_cluster for seed in range(self.n_seeds)]
+        member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
+        # a segment starts wherever any member's label changes (and at each new drive)
+        code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
+        self.sequence_ids_ = sequence_ids(code, recording_ids)
+        first = np.flatnonzero(np.r_[True, self.sequence_ids_[1:] != self.sequence_ids_[:-1]])
+        votes = member_labels[first]  # (n_segments, n_members)
+        counts = np.bincount(self.sequence_ids_)
+        reference = np.sort(np.argsort(-counts, kind="stable")[:self.max_segments])
+
+        def disagreement(rows: np.ndarray) -> np.ndarray:
+            return (votes[rows, None, :] != votes[None, reference, :]).mean(axis=2)
+
+        labels = np.empty(len(counts), dtype=np.int64)
+        labels[reference] = agglomerate(disagreement(reference), self.n_clusters, "average", counts[reference],
+                                        self.max_clusters, self.min_cluster_share)
+        rest = np.setdiff1d(np.arange(len(counts)), reference)  # they join the cluster they agree with most
+        labels[rest] = join_nearest(disagreement, rest, labels[reference])
+        self.sequence_labels_ = labels
+        self.labels_ = labels[self.sequence_ids_]
+        self.n_sequences_ = len(counts)
+        self.n_clusters_ = int(self.labels_.max()) + 1
+        shares = [float(m.visual_share_) for m in self.members_ if hasattr(m, "visual_share_")]
+        self.visual_share_ = float(np.mean(shares)) if shares else float("nan")
+        self.member_agreement_ = float(np.mean([nmi(a.labels_, b.labels_)
+                                                for a, b in itertools.combinations(self.members_, 2)]))
+        return self
