@@ -1,9 +1,9 @@
 """Where the merge (eq. 3 + agglomerative) goes wrong, and which modality decides it, on finished runs' latents.
 
-    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_plus] [--visual-keys ...]
+    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_unscaled] [--visual-keys ...]
 
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
-metrics.json), encodes the train split, fits ``--clusterer`` (a baseline name of conf/train.yaml, or ``ours`` =
+metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of conf/train.yaml, or ``ours`` =
 the experiment's clustering) and, on its sequences (each labelled by its majority ground-truth class; pairs
 weighted by frames x frames), prints:
 
@@ -118,7 +118,10 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
                 est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
             else:
                 spec = OmegaConf.to_container(baselines[clusterer])
-                spec.pop("_target_")
+                if spec.pop("_target_") != "terrain.clustering.FeatureSwitchingClustering":
+                    raise SystemExit(f"merge_diagnose explains one eq. 3 fit; {clusterer} in conf/train.yaml is not "
+                                     "a FeatureSwitchingClustering (ours_plus is a consensus of nine): pass "
+                                     "--clusterer ours or another FeatureSwitchingClustering baseline")
                 est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
             if visual_keys:
                 est.set_params(visual_keys=visual_keys)
@@ -153,7 +156,8 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
-    ap.add_argument("--clusterer", default="ours_plus", help="a baseline of conf/train.yaml, or 'ours'")
+    ap.add_argument("--clusterer", default="ours", help="'ours' (the run's own clustering) or a "
+                    "FeatureSwitchingClustering baseline of conf/train.yaml")
     ap.add_argument("--visual-keys", nargs="+", default=None,
                     help="replace the clusterer's visual_keys (e.g. visual image_stats)")
     args = ap.parse_args()

@@ -32,6 +32,23 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics
 
 
+def test_cluster_logs_a_consensus_with_its_agreement_and_no_single_fit_diagnostics():
+    """ours_plus is a ConsensusClustering: sized to the scene through its own n_clusters (the members get it at
+    fit), it logs how much its fits agree and their mean visual share, and no per-pair merge diagnostics (there
+    is no single eq. 3 matrix to read them from)."""
+    from terrain.clustering import ConsensusClustering
+
+    rng = np.random.default_rng(0)
+    truth = np.repeat([0, 1, 0, 1], 30)
+    feats = {"audio": rng.normal(truth[:, None] * 4.0, 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
+    consensus = ConsensusClustering(FeatureSwitchingClustering(None), n_clusters=None, components_per_cluster=[1, 2],
+                                    n_seeds=1, min_cluster_share=0.0)
+    result = cluster(feats, consensus, {}, truth, 2)
+    assert result.metrics["nmi"] == pytest.approx(100.0) and consensus.n_clusters is None
+    assert 0.0 <= result.metrics["consensus_agreement"] <= 100.0 and 0 <= result.metrics["switch_visual_share"] <= 1
+    assert "wrong_merge_pairs" not in result.metrics and result.metrics["n_sequences"] == 4
+
+
 def test_for_scene_sizes_only_an_unset_cluster_count():
     est = FeatureSwitchingClustering(n_clusters=None, linkage="complete")
     sized = for_scene(est, 5)

@@ -83,3 +83,11 @@ def test_bad_parameters_are_refused_with_their_name(params, message):
     est.set_params(**params)
     with pytest.raises(ValueError, match=message):
         est.fit(_scene()[1])
+
+
+def test_members_fitted_in_threads_give_the_same_labels():
+    """n_jobs only changes the time: a member sharing state with another (the EM memo, a generator) would show."""
+    truth, X = _scene(3)
+    serial, threaded = _consensus(n_jobs=1).fit(X), _consensus(n_jobs=2).fit(X)
+    np.testing.assert_array_equal(serial.labels_, threaded.labels_)
+    assert [m.random_state for m in threaded.members_] == [0, 1, 0, 1]

@@ -15,7 +15,9 @@ import itertools
 from typing import Mapping
 
 import numpy as np
+from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClusterMixin, clone
+from threadpoolctl import threadpool_limits
 
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.metrics import nmi
@@ -44,6 +46,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     max_clusters : int
         Upper bound for ``"auto"``.
     random_state : int
+    n_jobs : int or None
+        Members fitted at once, in threads (joblib's convention: None = 1, -1 = every core). The labels do not
+        depend on it.
 
     Attributes
     ----------
@@ -64,7 +69,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
                  n_seeds: int = 3, min_cluster_share: float = 0.05, max_segments: int = 2000,
-                 max_clusters: int = 10, random_state: int = 0):
+                 max_clusters: int = 10, random_state: int = 0, n_jobs: int | None = None):
         self.estimator = estimator
         self.n_clusters = n_clusters
         self.components_per_cluster = components_per_cluster
@@ -73,6 +78,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.max_segments = max_segments
         self.max_clusters = max_clusters
         self.random_state = random_state
+        self.n_jobs = n_jobs
 
     @property
     def feature_keys(self) -> tuple[str, ...]:
@@ -96,10 +102,14 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
     def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "ConsensusClustering":
         self._validate()
-        self.members_ = [
-            clone(self.estimator).set_params(n_clusters=self.n_clusters, components_per_cluster=int(per),
-                                             random_state=self.random_state + seed).fit(X, recording_ids=recording_ids)
-            for per in self.components_per_cluster for seed in range(self.n_seeds)]
+        members = [clone(self.estimator).set_params(n_clusters=self.n_clusters, components_per_cluster=int(per),
+                                                    random_state=self.random_state + seed)
+                   for per in self.components_per_cluster for seed in range(self.n_seeds)]
+        # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
+        # once around all of them (a member's own limit would restore the count while another still runs)
+        with threadpool_limits(limits=1, user_api="blas"):
+            self.members_ = Parallel(n_jobs=self.n_jobs, prefer="threads")(
+                delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
