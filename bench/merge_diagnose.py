@@ -123,6 +123,9 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
                                      "a FeatureSwitchingClustering (ours_plus is a consensus of nine): pass "
                                      "--clusterer ours or another FeatureSwitchingClustering baseline")
                 est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
+            if not isinstance(est, FeatureSwitchingClustering):
+                raise SystemExit(f"merge_diagnose explains one eq. 3 fit; run {run}'s clustering is a "
+                                 f"{type(est).__name__}: pass --clusterer with a FeatureSwitchingClustering baseline")
             if visual_keys:
                 est.set_params(visual_keys=visual_keys)
             drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive

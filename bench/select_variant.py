@@ -41,7 +41,7 @@ for per in (1, 3, 6):
                                                     "n_init": 1 if per == 1 else 3, "min_cluster_share": share}
         CANDIDATES[f"median x{per} joint share{share}"] = {**CANDIDATES[f"median x{per} share{share}"],
                                                           "proposal": "audio_visual"}
-# ours_plus with the camera-wheel lag estimated from the data (terrain.clustering.lag) and applied
+# the single-fit ours_plus (before the consensus) with the camera-wheel lag estimated from the data (terrain.clustering.lag) and applied
 CANDIDATES["median x6 joint share0.05 lag"] = {**CANDIDATES["median x6 joint share0.05"], "lag_frames": "auto"}
 # ... with the frames' colour and texture statistics beside z_visual on eq. 3's visual side
 CANDIDATES["median x6 joint share0.05 stats"] = {**CANDIDATES["median x6 joint share0.05"],

@@ -45,21 +45,26 @@ def test_members_are_the_neighbouring_settings_and_identical_members_give_their_
     assert settings == [(2, 0, 3), (2, 1, 3), (3, 0, 3), (3, 1, 3)]
     assert 0 <= est.member_agreement_ <= 100 and 0 <= est.visual_share_ <= 1
     # one setting repeated: every member agrees, so the consensus is that fit's partition
-    same = ConsensusClustering(FeatureSwitchingClustering(scale="median", n_sequence_components=6), n_clusters=3,
+    same = ConsensusClustering(FeatureSwitchingClustering(scale="median"), n_clusters=3,
                                components_per_cluster=[3, 3], n_seeds=1).fit(X)
     assert same.member_agreement_ == pytest.approx(100.0)
     assert nmi(same.members_[0].labels_, same.labels_) == pytest.approx(100.0)
 
 
 def test_the_segment_bound_keeps_every_frame_labelled():
-    """max_segments below the segment count: the light segments join by agreement, no frame is left out, and
-    the result stays close to the unbounded one."""
+    """max_segments below the segment count: the light segments join by agreement, no frame is left out, the
+    result stays close to the unbounded one, and a light segment whose votes equal a kept one's takes its
+    cluster (by average agreement it could land elsewhere)."""
     truth, X = _scene(2)
     full = _consensus().fit(X)
     bounded = _consensus(max_segments=10).fit(X)
     assert full.n_sequences_ > 10 and bounded.labels_.shape == truth.shape
     assert set(np.unique(bounded.labels_)) == {0, 1, 2}
     assert nmi(full.labels_, bounded.labels_) > 60
+    # segments every member labels alike are one vote: they never end in different clusters
+    votes = np.stack([m.labels_ for m in bounded.members_], axis=1)
+    for tup in np.unique(votes, axis=0):
+        assert len(np.unique(bounded.labels_[(votes == tup).all(1)])) == 1
 
 
 def test_is_a_scikit_learn_estimator():
@@ -85,9 +90,31 @@ def test_bad_parameters_are_refused_with_their_name(params, message):
         est.fit(_scene()[1])
 
 
-def test_members_fitted_in_threads_give_the_same_labels():
-    """n_jobs only changes the time: a member sharing state with another (the EM memo, a generator) would show."""
+def test_members_fitted_in_threads_give_the_same_labels(monkeypatch):
+    """n_jobs only changes the time: members sharing state (the EM memo, a generator) would show. The memo is
+    emptied before each fit, so the threaded fit runs its own EMs instead of reading the serial fit's."""
+    from collections import OrderedDict
+
+    from terrain.clustering import mixture
+
     truth, X = _scene(3)
-    serial, threaded = _consensus(n_jobs=1).fit(X), _consensus(n_jobs=2).fit(X)
-    np.testing.assert_array_equal(serial.labels_, threaded.labels_)
-    assert [m.random_state for m in threaded.members_] == [0, 1, 0, 1]
+    fits = []
+    for n_jobs in (1, 3):
+        monkeypatch.setattr(mixture, "_MEMO", OrderedDict())
+        fits.append(_consensus(n_jobs=n_jobs, components_per_cluster=[2, 3, 4]).fit(X))
+        assert len(mixture._MEMO) == 6  # six distinct EMs were fitted (and memoised) in this fit
+    np.testing.assert_array_equal(fits[0].labels_, fits[1].labels_)
+    assert [m.random_state for m in fits[1].members_] == [0, 1, 0, 1, 0, 1]
+
+
+@pytest.mark.parametrize("member", [{}, {"n_sequence_components": 5}])
+def test_members_whose_em_size_is_fixed_differ_by_seed(member):
+    """With n_clusters="auto" (BIC picks the EM size) or a fixed n_sequence_components, the component counts do
+    not change the member: the members then get distinct seeds, or the consensus would count one fit thrice."""
+    truth, X = _scene(3)
+    est = ConsensusClustering(FeatureSwitchingClustering(scale="median", **member),
+                              n_clusters="auto" if not member else 3, components_per_cluster=[2, 3], n_seeds=2,
+                              max_clusters=4).fit(X)
+    assert [m.random_state for m in est.members_] == [0, 1, 2, 3]
+    assert all(m.max_clusters == 4 for m in est.members_)
+    assert 2 <= est.n_clusters_ <= 4

@@ -4,9 +4,9 @@ One fit of eq. 1-3 swings by 20+ NMI between neighbouring EM component counts an
 member ranges in docs/RESULTS.md): which sequences the EM proposes and which single pair average linkage joins
 first decide a cluster. Evidence accumulation (Fred & Jain, IEEE TPAMI 27(6), 2005) keeps what the fits agree on:
 every frame gets one member label per fit, the frames are cut into the segments where no member changes label
-(so each member's sequences are unions of segments), two segments' distance is the share of members that put
-them in different clusters, and average linkage on that matrix (frame-weighted, with the share bound) gives the
-pseudo labels. Nothing in it looks at labels.
+(so each member's label is constant on a segment; a segment may span several of a member's sequences), two
+segments' distance is the share of members that put them in different clusters, and average linkage on that
+matrix (each segment counted once; the frame counts enter the share bound) gives the pseudo labels. Nothing in it looks at labels.
 """
 
 from __future__ import annotations
@@ -37,14 +37,16 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     components_per_cluster : sequence of int
         The members' EM components per terrain type (neighbouring settings).
     n_seeds : int
-        Members per component count, seeded ``random_state``, ``random_state + 1``, ...
+        Members per component count, seeded ``random_state``, ``random_state + 1``, ... Where the member's EM size
+        does not follow ``components_per_cluster`` (``n_clusters="auto"``, or a fixed ``n_sequence_components``),
+        the members are seeded ``random_state`` .. ``random_state + n_members - 1`` instead.
     min_cluster_share : float
         The consensus tree's share bound (terrain.clustering.agglomerative).
     max_segments : int
         Memory bound: at most this many (the heaviest) segments enter the S x S agreement matrix; the others join
         the cluster they agree with most on average, as in FeatureSwitchingClustering's ``max_sequences``.
     max_clusters : int
-        Upper bound for ``"auto"``.
+        Upper bound for ``"auto"`` (the members' too).
     random_state : int
     n_jobs : int or None
         Members fitted at once, in threads (joblib's convention: None = 1, -1 = every core). The labels do not
@@ -55,7 +57,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     labels_ : ndarray of shape (n_frames,)
     members_ : list of fitted estimators
     sequence_ids_ : ndarray of shape (n_frames,)
-        Segment of every frame (runs where no member's label changes, cut at drive boundaries).
+        Segment of every frame (runs where no member's label changes, cut at drive boundaries): what the
+        pseudo-label callback's ``n_sequences`` and ``sequence_ceiling_nmi`` then describe.
     sequence_labels_ : ndarray of shape (n_sequences_,)
     n_sequences_ : int
         Segments.
@@ -102,9 +105,14 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
     def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "ConsensusClustering":
         self._validate()
-        members = [clone(self.estimator).set_params(n_clusters=self.n_clusters, components_per_cluster=int(per),
-                                                    random_state=self.random_state + seed)
-                   for per in self.components_per_cluster for seed in range(self.n_seeds)]
+        settings = [(int(per), seed) for per in self.components_per_cluster for seed in range(self.n_seeds)]
+        # a member whose EM size does not follow components_per_cluster (n_clusters="auto": BIC; or a fixed
+        # n_sequence_components) would repeat itself across component counts: those members differ by seed only
+        fixed_size = self.n_clusters == "auto" or self.estimator.get_params().get("n_sequence_components") is not None
+        members = [clone(self.estimator).set_params(n_clusters=self.n_clusters, components_per_cluster=per,
+                                                    max_clusters=self.max_clusters,
+                                                    random_state=self.random_state + (i if fixed_size else seed))
+                   for i, (per, seed) in enumerate(settings)]
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
         # once around all of them (a member's own limit would restore the count while another still runs)
         with threadpool_limits(limits=1, user_api="blas"):
@@ -125,8 +133,15 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         labels = np.empty(len(counts), dtype=np.int64)
         labels[reference] = agglomerate(disagreement(reference), self.n_clusters, "average", counts[reference],
                                         self.max_clusters, self.min_cluster_share)
-        rest = np.setdiff1d(np.arange(len(counts)), reference)  # they join the cluster they agree with most
-        labels[rest] = join_nearest(disagreement, rest, labels[reference])
+        # the others: a segment every member labels as a kept one takes its cluster (they are at distance 0);
+        # the rest join the cluster they agree with most on average
+        rest = np.setdiff1d(np.arange(len(counts)), reference)
+        votes_id = np.unique(votes, axis=0, return_inverse=True)[1].ravel()
+        kept = np.full(votes_id.max() + 1, -1, dtype=np.int64)
+        kept[votes_id[reference]] = labels[reference]
+        labels[rest] = kept[votes_id[rest]]
+        unseen = rest[labels[rest] < 0]
+        labels[unseen] = join_nearest(disagreement, unseen, labels[reference])
         self.sequence_labels_ = labels
         self.labels_ = labels[self.sequence_ids_]
         self.n_sequences_ = len(counts)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import threading
 from collections import OrderedDict
 
 import numpy as np
@@ -15,11 +16,13 @@ from terrain.clustering._validation import check_positive_int_or_none
 
 
 # The labels of the last few fits, by (data, parameters). A run's clustering stage fits the same EM several times
-# on the same latents: `ours` and `ours_no_switch` share their sequence EM, `ours_unscaled`, `ours_plus` and the
-# audio EM baseline theirs. A seeded fit is deterministic, so the memo changes no result, only the time
-# (bench/clustering_scale.py --methods stage).
+# on the same latents: `ours` and `ours_no_switch` share their sequence EM, `ours_unscaled` and the audio EM
+# baseline theirs, and `experiment=ours_plus` fits its nine-member consensus twice (as the run's clustering and
+# as the baseline of that name). A seeded fit is deterministic, so the memo changes no result, only the time
+# (bench/clustering_scale.py --methods stage). The lock: a consensus fits its members in threads.
 _MEMO: OrderedDict[bytes, np.ndarray] = OrderedDict()
-_MEMO_SIZE = 4
+_MEMO_SIZE = 16
+_MEMO_LOCK = threading.Lock()
 
 
 def _fingerprint(X: np.ndarray, *params) -> bytes:
@@ -41,9 +44,10 @@ def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full
     seeded = isinstance(random_state, (int, np.integer))  # an unseeded or Generator-seeded fit is not a function
     key = _fingerprint(X, n_components, covariance_type, int(random_state), max_components, n_init,
                        max_fit_rows) if seeded else None
-    if key in _MEMO:
-        _MEMO.move_to_end(key)
-        return _MEMO[key].copy()
+    with _MEMO_LOCK:
+        if key in _MEMO:
+            _MEMO.move_to_end(key)
+            return _MEMO[key].copy()
     step = -(-len(X) // max_fit_rows) if max_fit_rows else 1
     sample = X[::step]
     # One BLAS thread: EM's per-component products are small, and OpenBLAS's threads made these fits several
@@ -58,9 +62,10 @@ def fit_gmm(X: np.ndarray, n_components: int | str, covariance_type: str = "full
                           n_init).predict(X)
     if key is None:
         return labels
-    _MEMO[key] = labels.copy()
-    while len(_MEMO) > _MEMO_SIZE:
-        _MEMO.popitem(last=False)
+    with _MEMO_LOCK:
+        _MEMO[key] = labels.copy()
+        while len(_MEMO) > _MEMO_SIZE:
+            _MEMO.popitem(last=False)
     return labels
 
 
