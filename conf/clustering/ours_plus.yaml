@@ -1,9 +1,10 @@
 # Our variant (not the paper's method): a consensus over nine fits of eq. 1-3 with neighbouring settings (3 seeds x
 # 4, 6 and 8 EM components per terrain type), chosen on development scenes (docs/RESULTS.md, "A consensus over
 # neighbouring fits", which says what was known of the reported scenes then). Each member: sequences proposed by
-# both latents (a weak audio channel cannot cut them alone), median scaling, the frames' colour and texture statistics beside z_visual on eq. 3's visual side, no
-# cluster below 5 % of the frames (an outlier stretch cannot take one). One fit swings by 20+ NMI between those
-# settings; the consensus keeps what they agree on. n_clusters: null = the scene's class count.
+# both latents (a weak audio channel cannot cut them alone), median scaling, the frames' colour and texture
+# statistics beside z_visual on eq. 3's visual side, no cluster below 5 % of the frames (an outlier stretch
+# cannot take one). One fit swings by 20+ NMI between those settings; the consensus keeps what they agree on.
+# n_clusters: null = the scene's class count.
 _target_: terrain.clustering.ConsensusClustering
 n_clusters: null
 components_per_cluster: [4, 6, 8]
