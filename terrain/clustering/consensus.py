@@ -136,8 +136,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         # the others: a segment every member labels as a kept one takes its cluster (they are at distance 0);
         # the rest join the cluster they agree with most on average
         rest = np.setdiff1d(np.arange(len(counts)), reference)
-        votes_id = np.unique(votes, axis=0, return_inverse=True)[1].ravel()
-        kept = np.full(votes_id.max() + 1, -1, dtype=np.int64)
+        votes_id = code[first]  # one id per distinct tuple of member labels
+        kept = np.full(code.max() + 1, -1, dtype=np.int64)
         kept[votes_id[reference]] = labels[reference]
         labels[rest] = kept[votes_id[rest]]
         unseen = rest[labels[rest] < 0]
