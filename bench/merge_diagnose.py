@@ -3,9 +3,9 @@
     .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_unscaled] [--visual-keys ...]
 
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
-metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of conf/train.yaml, or ``ours`` =
-the experiment's clustering) and, on its sequences (each labelled by its majority ground-truth class; pairs
-weighted by frames x frames), prints:
+metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of
+conf/train.yaml, or ``ours`` = the experiment's clustering) and, on its sequences (each labelled by its majority
+ground-truth class; pairs weighted by frames x frames), prints:
 
 * how well each distance separates same-class from different-class sequence pairs (weighted ROC AUC): audio,
   visual, eq. 3's min, the Euclidean combination sqrt(da^2 + dv^2) and the max, each on the fit's scaled
@@ -117,15 +117,10 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
             if clusterer == "ours":
                 est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
             else:
-                spec = OmegaConf.to_container(baselines[clusterer])
-                if spec.pop("_target_") != "terrain.clustering.FeatureSwitchingClustering":
-                    raise SystemExit(f"merge_diagnose explains one eq. 3 fit; {clusterer} in conf/train.yaml is not "
-                                     "a FeatureSwitchingClustering (ours_plus is a consensus of nine): pass "
-                                     "--clusterer ours or another FeatureSwitchingClustering baseline")
-                est = FeatureSwitchingClustering(**{**spec, "n_clusters": k, "random_state": int(cfg.seed)})
-            if not isinstance(est, FeatureSwitchingClustering):
-                raise SystemExit(f"merge_diagnose explains one eq. 3 fit; run {run}'s clustering is a "
-                                 f"{type(est).__name__}: pass --clusterer with a FeatureSwitchingClustering baseline")
+                est = instantiate(baselines[clusterer], _convert_="all", n_clusters=k, random_state=int(cfg.seed))
+            if not isinstance(est, FeatureSwitchingClustering):  # ours_plus is a consensus of nine
+                raise SystemExit(f"merge_diagnose explains one eq. 3 fit; --clusterer {clusterer} on run {run} is a "
+                                 f"{type(est).__name__}: pass a FeatureSwitchingClustering baseline of conf/train.yaml")
             if visual_keys:
                 est.set_params(visual_keys=visual_keys)
             drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive

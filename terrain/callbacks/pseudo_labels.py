@@ -34,7 +34,7 @@ log = RankedLogger(__name__)
 def encode_split(module: L.LightningModule, datamodule, split: str = "train") -> dict[str, np.ndarray]:
     """The representation's features of every frame of a split, in time order, by feature key, and the frames'
     colour and texture statistics (``image_stats``: not learned; what ``visual_keys: [visual, image_stats]`` adds
-    to eq. 3's visual side, in no experiment by default)."""
+    to eq. 3's visual side, as ours_plus's members do)."""
     def encode(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {**module.encode(batch), IMAGE_STATS_KEY: image_statistics(batch["image"])}
 
@@ -113,8 +113,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
-    applied camera-wheel lag, how much a consensus's members agree (``consensus_agreement``), and for synthetic scenes the cap of a lag-blind audio-led labelling
-    (``lag_ceiling_nmi``, from scene.yaml).
+    applied camera-wheel lag, how much a consensus's members agree (``consensus_agreement``), and for synthetic
+    scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
     """
     n_frames = len(next(iter(features.values())))
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),

@@ -16,7 +16,8 @@ from terrain.clustering.sequences import merge_short_sequences, sequence_bounds,
 
 __all__ = [
     "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
-    "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap", "nmi", "fit_gmm",
+    "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap",
+    "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
     "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier",
 ]

@@ -25,6 +25,15 @@ def as_labels(labels, name: str = "labels") -> np.ndarray:
     return labels
 
 
+def _is_positive_int(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, np.integer)) and value >= 1
+
+
+def check_positive_int(value, name: str) -> None:
+    if not _is_positive_int(value):
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+
+
 def check_positive_int_or_none(value, name: str) -> None:
-    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+    if value is not None and not _is_positive_int(value):
         raise ValueError(f"{name} must be a positive int or None, got {value!r}")

@@ -6,7 +6,8 @@ first decide a cluster. Evidence accumulation (Fred & Jain, IEEE TPAMI 27(6), 20
 every frame gets one member label per fit, the frames are cut into the segments where no member changes label
 (so each member's label is constant on a segment; a segment may span several of a member's sequences), two
 segments' distance is the share of members that put them in different clusters, and average linkage on that
-matrix (each segment counted once; the frame counts enter the share bound) gives the pseudo labels. Nothing in it looks at labels.
+matrix (each segment counted once; the frame counts enter the share bound) gives the pseudo labels. Nothing in
+it looks at labels.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClusterMixin, clone
 from threadpoolctl import threadpool_limits
 
+from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import sequence_ids
@@ -93,12 +95,10 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.feature_keys  # noqa: B018 (validates estimator)
         per = self.components_per_cluster
         if isinstance(per, (str, bytes)) or not hasattr(per, "__len__") or not len(per) \
-                or not all(isinstance(p, (int, np.integer)) and p >= 1 for p in per):
+                or not all(_is_positive_int(p) for p in per):
             raise ValueError(f"components_per_cluster must be a non-empty list of positive ints, got {per!r}")
-        for name in ("n_seeds", "max_segments"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        check_positive_int(self.n_seeds, "n_seeds")
+        check_positive_int(self.max_segments, "max_segments")
         if len(per) * self.n_seeds < 2:
             raise ValueError(f"a consensus needs at least 2 members, got {len(per)} component count(s) x "
                              f"{self.n_seeds} seed(s)")
