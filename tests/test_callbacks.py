@@ -49,6 +49,33 @@ def test_cluster_logs_a_consensus_with_its_agreement_and_no_single_fit_diagnosti
     assert "wrong_merge_pairs" not in result.metrics and result.metrics["n_sequences"] == 4
 
 
+def test_baselines_fitted_in_threads_give_the_labels_of_one_at_a_time():
+    """The stage fits its baselines in threads (callbacks.pseudo_labels.n_jobs): each name must get its own
+    fit's labels (not a neighbour's, as a mix-up of results and names would give), identical to fitting them one
+    at a time, including the variants that share the clusterer's sequence EM through the memo."""
+    from terrain.clustering import ConsensusClustering, mixture
+
+    rng = np.random.default_rng(1)
+    truth = np.repeat([0, 1, 2, 1, 0, 2], 40)
+    feats = {"audio": rng.normal(truth[:, None] * 2.0, 0.8, (240, 3)), "visual": rng.normal(truth[:, None], 0.6, (240, 3))}
+    baselines = {"audio_em": FrameClustering("em", ["audio"], None, random_state=3),
+                 "visual_kmeans": FrameClustering("kmeans", ["visual"], None, random_state=3),
+                 "no_switch": FeatureSwitchingClustering(None, switching=False, scale="median", random_state=3),
+                 "consensus": ConsensusClustering(FeatureSwitchingClustering(None), None, components_per_cluster=[1, 2],
+                                                  n_seeds=2, random_state=3, n_jobs=2)}
+    runs = []
+    for n_jobs in (None, 2):
+        mixture._MEMO.clear()
+        runs.append(cluster(feats, FeatureSwitchingClustering(None, scale="median", random_state=3), baselines, truth,
+                            3, n_jobs=n_jobs))
+    serial, threaded = runs
+    assert list(threaded.baseline_labels) == list(baselines)
+    for name in baselines:
+        np.testing.assert_array_equal(threaded.baseline_labels[name], serial.baseline_labels[name])
+        assert threaded.metrics[f"nmi_{name}"] == serial.metrics[f"nmi_{name}"]
+    assert len({serial.metrics[f"nmi_{name}"] for name in baselines}) > 1  # distinct fits: a swap would show
+
+
 def test_for_scene_sizes_only_an_unset_cluster_count():
     est = FeatureSwitchingClustering(n_clusters=None, linkage="complete")
     sized = for_scene(est, 5)

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-
+from scipy.spatial.distance import cdist
 from sklearn.base import clone
 
 from terrain.clustering import (FeatureSwitchingClustering, FrameClustering, HungarianMap, PosteriorArgmax,
@@ -256,8 +256,6 @@ def test_anchor_frames_keep_an_outlier_sequence_from_taking_a_cluster():
 
 @pytest.mark.parametrize("scale", ["none", "median", "rank"])
 def test_distance_scale_reproduces_the_matrix_scaling_with_ties(scale):
-    from scipy.spatial.distance import cdist
-
     from terrain.clustering.affinity import DistanceScale, pairwise_distances
 
     X = np.round(np.random.default_rng(0).standard_normal((40, 2)), 1)  # quantised: many tied distances
@@ -287,6 +285,40 @@ def test_eq3_over_a_bounded_set_of_sequences():
         assert nmi(terrain, capped.labels_) >= nmi(terrain, full.labels_) - 5
     auto = FeatureSwitchingClustering(n_clusters="auto", components_per_cluster=3, max_sequences=50).fit(X)
     assert auto.n_reference_sequences_ == 50 and 2 <= auto.n_clusters_ <= 10
+
+
+def test_join_nearest_picks_the_cluster_closest_on_average_in_any_block_size():
+    """The join beyond the bounded set: each row takes the cluster whose anchors it is closest to *on average*
+    (a sum instead of a mean would pull rows to the biggest cluster), whatever the block size."""
+    from terrain.clustering.agglomerative import join_nearest
+
+    rng = np.random.default_rng(0)
+    anchors = rng.normal(size=(50, 2))
+    anchor_labels = np.r_[np.full(40, 7), np.full(10, 2)]  # uneven clusters, ids not 0..K-1
+    rows = rng.normal(size=(300, 2))
+    D = cdist(rows, anchors)
+    expected = np.where(D[:, anchor_labels == 2].mean(1) < D[:, anchor_labels == 7].mean(1), 2, 7)
+    assert 0 < (expected == 2).sum() < len(rows)  # both clusters win somewhere
+    for block in (1, 7, 256, 1000):
+        joined = join_nearest(lambda r: D[r], np.arange(len(rows)), anchor_labels, block=block)
+        np.testing.assert_array_equal(joined, expected)
+
+
+def test_the_joins_distance_blocks_equal_the_exact_distances():
+    """Rows against the anchors use the product form |a|^2 + |b|^2 - 2ab (fast at 100k frames); it must give
+    what cdist gives, scaled like the reference matrix, for each modality and in eq. 3's minimum."""
+    from terrain.clustering.estimators import _SequenceDistance
+
+    rng = np.random.default_rng(0)
+    ma, mv = rng.normal(size=(30, 4)) * 3, rng.normal(size=(30, 6)) + 5
+    reference = np.arange(30) < 12
+    for scale in ("median", "rank", "none"):
+        distance = _SequenceDistance(ma, mv, reference, scale, switching=True)
+        rows, cols = np.arange(12, 30), np.flatnonzero(reference)
+        da, dv = distance.parts(rows, cols)
+        np.testing.assert_allclose(da, distance.audio.transform(cdist(ma[rows], ma[cols])), atol=1e-9)
+        np.testing.assert_allclose(dv, distance.visual.transform(cdist(mv[rows], mv[cols])), atol=1e-9)
+        np.testing.assert_allclose(distance(rows, cols), np.minimum(da, dv))
 
 
 def test_the_em_memo_returns_what_a_fresh_fit_would_and_keys_on_content(monkeypatch):

@@ -6,6 +6,7 @@ pseudo_labels:
   every_n_epochs: 5        # also cluster mid-training, only to log cluster/nmi as the VAEs learn
   log_embeddings: true
   max_embedding_points: 1500
+  n_jobs: -1               # baselines fitted at once in threads, one per core (labels do not depend on it)
 reconstructions:
   _target_: terrain.callbacks.ReconstructionLogger
   n_images: 8

@@ -22,3 +22,8 @@ estimator:
   n_init: 1                  # the consensus's seeds are the restarts
   min_cluster_share: 0.05
   visual_keys: [visual, image_stats]
+  # Time bounds at scale (each member is one vote of nine; docs/BENCHMARKS.md, clustering): EM fitted on at
+  # most ~6,000 frames, at most 1,000 sequences in eq. 3's matrix. Neither binds on the scenes of RESULTS.md
+  # (2,700-5,400 frames, 37-80 sequences per member).
+  max_em_frames: 6000
+  max_sequences: 1000

@@ -19,7 +19,9 @@ import lightning as L
 import numpy as np
 import torch
 from lightning.pytorch.loggers import TensorBoardLogger
+from joblib import Parallel, delayed
 from sklearn.base import clone
+from threadpoolctl import threadpool_limits
 
 from terrain.callbacks.figures import timeline_figure
 from terrain.clustering import HungarianMap, merge_errors, nmi, sequence_ceiling_nmi
@@ -106,8 +108,13 @@ class PseudoLabels:
 
 
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
-            n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None) -> PseudoLabels:
+            n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None,
+            n_jobs: int | None = None) -> PseudoLabels:
     """Fit the clusterer (and the baselines that have their feature keys) and score everything against ``truth``.
+
+    ``n_jobs``: the baselines are fitted that many at a time, in threads under one BLAS thread each (joblib's
+    convention: -1 = one per core, None = one at a time). They come after the clusterer, so that the variants
+    that share its sequence EM find it in the EM memo; every fit is seeded, so the labels do not depend on it.
 
     Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
@@ -125,15 +132,19 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     model = for_scene(clusterer, n_classes).fit(features, **drives)
     log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
              f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
-    baseline_labels, skipped = {}, []
-    for name, baseline in baselines.items():
-        if set(baseline.feature_keys) <= set(features):
-            start = time.perf_counter()
-            baseline_labels[name] = np.asarray(for_scene(baseline, n_classes).fit_predict(features, **drives),
-                                               dtype=np.int64)
-            log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
-        else:
-            skipped.append(name)
+
+    def fit_baseline(name: str, baseline: Any) -> np.ndarray:
+        start = time.perf_counter()
+        labels = np.asarray(for_scene(baseline, n_classes).fit_predict(features, **drives), dtype=np.int64)
+        log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
+        return labels
+
+    runnable = {name: b for name, b in baselines.items() if set(b.feature_keys) <= set(features)}
+    skipped = [name for name in baselines if name not in runnable]
+    with threadpool_limits(limits=1, user_api="blas"):
+        fitted = Parallel(n_jobs=n_jobs, prefer="threads")(delayed(fit_baseline)(name, b)
+                                                           for name, b in runnable.items())
+    baseline_labels = dict(zip(runnable, fitted))
     result = PseudoLabels(labels=np.asarray(model.labels_, dtype=np.int64),
                           audio_labels=getattr(model, "audio_labels_", None),
                           sequence_ids=getattr(model, "sequence_ids_", None), features=dict(features),
@@ -173,14 +184,15 @@ class PseudoLabelCallback(L.Callback):
     end and logged as ``cluster/nmi_<name>`` (a like-for-like comparison on one representation); those needing
     feature keys the representation lacks are listed in ``skipped_baselines``. A clusterer configured with
     ``n_clusters=None`` gets the scene's class count. ``every_n_epochs`` > 0 also clusters during training, only
-    to log ``cluster/nmi`` as the encoders learn. Writes ``pseudo_labels.csv`` (frame, pseudo_label, audio_label,
+    to log ``cluster/nmi`` as the encoders learn. ``n_jobs``: baselines fitted at once (:func:`cluster`). Writes ``pseudo_labels.csv`` (frame, pseudo_label, audio_label,
     label, recording) atomically into ``output_dir``.
     """
 
     def __init__(self, clusterer: Any, baselines: Mapping[str, Any] | None = None,
                  output_dir: str | Path | None = None, every_n_epochs: int = 0, log_embeddings: bool = True,
-                 max_embedding_points: int = 1500):
+                 max_embedding_points: int = 1500, n_jobs: int | None = None):
         self.clusterer = clusterer
+        self.n_jobs = n_jobs
         self.baselines = dict(baselines or {})
         self.output_dir = Path(output_dir) if output_dir else None
         self.every_n_epochs, self.log_embeddings = every_n_epochs, log_embeddings
@@ -207,7 +219,8 @@ class PseudoLabelCallback(L.Callback):
             start = time.perf_counter()
             ceiling = (dm.scene.lag_ceiling_nmi or {}).get("train")
             result = cluster(encode_split(pl_module, dm, "train"), self.clusterer, self.baselines if final else {},
-                             dm.labels("train"), dm.num_classes, ceiling, dm.splits["train"].recording_ids)
+                             dm.labels("train"), dm.num_classes, ceiling, dm.splits["train"].recording_ids,
+                             self.n_jobs)
             result.seconds = time.perf_counter() - start
         result = trainer.strategy.broadcast(result, src=0)
         if trainer.logger is not None:

@@ -133,13 +133,16 @@ def _fit(D: np.ndarray, k: int, linkage: str) -> np.ndarray:
     return model.fit_predict(D).astype(np.int64)
 
 
-def join_nearest(distance, rows: np.ndarray, anchor_labels: np.ndarray, block: int = 1024) -> np.ndarray:
+def join_nearest(distance, rows: np.ndarray, anchor_labels: np.ndarray, block: int = 256) -> np.ndarray:
     """Labels for ``rows`` outside an agglomerative step: each joins the cluster whose members (the anchors,
     labelled ``anchor_labels``) it is closest to on average. ``distance(rows)`` gives the (len(rows), n_anchors)
-    block; blocks of ``block`` rows keep memory at O(block x anchors)."""
-    ks = np.unique(anchor_labels)
+    block; blocks of ``block`` rows keep memory at O(block x anchors) (and in cache: at 100k frames this join is
+    a large part of a fit's time, docs/BENCHMARKS.md)."""
+    ks, which = np.unique(anchor_labels, return_inverse=True)
+    mean_of = np.zeros((len(anchor_labels), len(ks)))  # (anchors, clusters): block @ mean_of = mean per cluster
+    mean_of[np.arange(len(anchor_labels)), which] = 1.0
+    mean_of /= mean_of.sum(axis=0)
     out = np.empty(len(rows), dtype=np.int64)
     for start in range(0, len(rows), block):
-        d = distance(rows[start:start + block])
-        out[start:start + block] = ks[np.stack([d[:, anchor_labels == k].mean(1) for k in ks], axis=1).argmin(1)]
+        out[start:start + block] = ks[(distance(rows[start:start + block]) @ mean_of).argmin(1)]
     return out

@@ -65,11 +65,22 @@ class _SequenceDistance:
         self.reference = np.flatnonzero(reference)
         self.audio = DistanceScale(scale).fit(ma[self.reference])
         self.visual = DistanceScale(scale).fit(mv[self.reference])
+        self._squared_norms = [np.einsum("ij,ij->i", m, m) for m in (ma, mv)]  # for the join's blocks (below)
 
     def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        same = np.array_equal(rows, cols)
-        return (self.audio.transform(cdist(self.ma[rows], self.ma[cols]), same),
-                self.visual.transform(cdist(self.mv[rows], self.mv[cols]), same))
+        if np.array_equal(rows, cols):  # the matrix that is clustered: exact distances, zero diagonal
+            return (self.audio.transform(cdist(self.ma[rows], self.ma[cols]), True),
+                    self.visual.transform(cdist(self.mv[rows], self.mv[cols]), True))
+        # The join's blocks (rows to anchors; only each row's nearest cluster on average is read): the product
+        # form |a|^2 + |b|^2 - 2ab (one BLAS product), faster than cdist at 100k frames (docs/BENCHMARKS.md).
+        out = []
+        for scale, m, sq in zip((self.audio, self.visual), (self.ma, self.mv), self._squared_norms):
+            d = m[rows] @ m[cols].T
+            d *= -2
+            d += sq[rows, None]
+            d += sq[None, cols]
+            out.append(scale.transform(np.sqrt(np.maximum(d, 0, out=d), out=d)))
+        return out[0], out[1]
 
     def __call__(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         if not self.switching and self.scale == "none":  # one Euclidean distance over [za, zv]
