@@ -1,6 +1,7 @@
 """Seconds and peak memory of the clustering stage at 10k / 100k / 1M frames.
 
     .venv/bin/python bench/clustering_scale.py [--frames 10000 100000] [--methods ours audio_em ...] [--threads 2]
+        [--repeats 3]
 
 Latents are simulated like a drive's: terrain stretches of 4-20 s at 30 fps over 4 classes, 16-d audio and visual
 latents per frame = the class's mean + a slow drift + per-frame noise strong enough that the sequence EM
@@ -85,24 +86,31 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=list(METHODS),
                     help=f"of {list(METHODS)} and 'stage' (ours plus every baseline of conf/train.yaml)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=1, help="fits per row (each in a fresh process): median seconds, "
+                                                             "largest peak RSS")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         return child(args.child[0], int(args.child[1]))
     env = {**os.environ, "OMP_NUM_THREADS": str(args.threads), "OPENBLAS_NUM_THREADS": str(args.threads),
            "MKL_NUM_THREADS": str(args.threads)}
-    print(f"threads {args.threads}\n\n| method | frames | sequences | fit s | peak RSS MB |\n|---|---|---|---|---|")
+    print(f"threads {args.threads}; {args.repeats} fit(s) per row: median seconds, largest peak RSS\n\n"
+          "| method | frames | sequences | fit s | peak RSS MB |\n|---|---|---|---|---|")
     for n in args.frames:
         for method in args.methods:
-            r = subprocess.run([sys.executable, __file__, "--child", method, str(n)], capture_output=True, text=True,
-                               env=env, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-            if r.returncode:
-                print(f"| {method} | {n} | – | failed: {r.stderr.strip().splitlines()[-1][:120]} | – |", flush=True)
-                continue
-            row = json.loads(r.stdout.strip().splitlines()[-1])
-            print(f"| {method} | {n:,} | {row['n_sequences'] or '–'} | {row['seconds']:.1f} | {row['peak_rss_mb']:.0f} |",
-                  flush=True)
-
+            rows = []
+            for _ in range(args.repeats):
+                r = subprocess.run([sys.executable, __file__, "--child", method, str(n)], capture_output=True,
+                                   text=True, env=env, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+                if r.returncode:
+                    print(f"| {method} | {n} | – | failed: {r.stderr.strip().splitlines()[-1][:120]} | – |", flush=True)
+                    break
+                rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+            else:
+                seconds = float(np.median([row["seconds"] for row in rows]))
+                peak = max(row["peak_rss_mb"] for row in rows)
+                print(f"| {method} | {n:,} | {rows[0]['n_sequences'] or '–'} | {seconds:.1f} | {peak:.0f} |",
+                      flush=True)
 
 if __name__ == "__main__":
     main()

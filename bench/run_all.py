@@ -32,7 +32,7 @@ SUITE: dict[str, list[list[str]]] = {
     "image_memory": [["bench/image_memory.py"]],
     "training": [["bench/training_speed.py"]],
     "clustering": [["bench/clustering_scale.py"], ["bench/clustering_scale.py", "--frames", "100000", "--methods",
-                                                   "stage"]],
+                                                   "stage", "--repeats", "3"]],
     "predict": [["bench/predict_speed.py", "--repeats", "5"]],
     "hour": [["bench/hour_run.py"]],
     "main_job": [["bench/main_job.py", "--seeds", "0", "1", "2"]],
