@@ -62,8 +62,7 @@ def child(method: str, n_frames: int) -> None:
         clusterer = instantiate(OmegaConf.merge(OmegaConf.load(METHODS["ours"]), {"random_state": 0}), _convert_="all")
         baselines = {k: instantiate(v, _convert_="all") for k, v in train.baselines.items()}
         start = time.perf_counter()
-        n_jobs = OmegaConf.load("conf/callbacks/default.yaml").pseudo_labels.n_jobs  # as the pipeline fits them
-        result = cluster(X, clusterer, baselines, None, 4, n_jobs=n_jobs)
+        result = cluster(X, clusterer, baselines, None, 4, n_jobs=-1)  # the pipeline's default (threads: null)
         seconds = time.perf_counter() - start
         model = type("Stage", (), {"n_sequences_": result.metrics.get("n_sequences", 0),
                                    "n_clusters_": result.n_clusters})

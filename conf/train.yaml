@@ -51,7 +51,7 @@ baselines:
     min_cluster_share: 0.05
     n_clusters: null
     random_state: "${seed}"
-    n_jobs: -1
+    n_jobs: ${if_null:${threads},-1}
     estimator: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, proposal: audio_visual, n_init: 1, min_cluster_share: 0.05, visual_keys: [visual, image_stats], max_em_frames: 6000, max_sequences: 1000, n_clusters: null}
 
 # After every epoch (checkpoints/<stage>.ckpt, with the random generators' states): what `resume` continues from.
@@ -59,8 +59,8 @@ save_checkpoints: true
 # resume=<run dir>: continue a killed run in its own directory, from its last finished stage and the last epoch of
 # the running one (the run's overrides are read from <run dir>/.hydra/overrides.yaml; docs/RELIABILITY.md).
 resume: null
-# torch's intra-op threads per run; null = torch's default (every core). Parallel sweeps on one machine:
-# hydra/launcher=local threads=1 (n_jobs x threads <= cores).
+# Threads per run: torch's intra-op threads and the clustering stage's (baselines and consensus members fitted at
+# once); null = every core. Parallel sweeps on one machine: hydra/launcher=local threads=1 (n_jobs x threads <= cores).
 threads: null
 # The value train() returns, for sweepers: any key of metrics.json written with "/" (cluster/nmi, test/accuracy).
 optimized_metric: cluster/nmi

@@ -114,6 +114,15 @@ def test_scene_size_reaches_the_synthetic_scene_and_recorded_scenes_have_none():
     assert cfg.data.scene.synthetic is None and cfg.data.scene.name == "my_lab"
 
 
+@pytest.mark.parametrize("threads, n_jobs", [(None, -1), (1, 1)])
+def test_threads_bound_the_clustering_stage_too(threads, n_jobs):
+    """`threads=1` (parallel sweeps on one machine) must also keep the stage's baselines and the consensus's
+    members to one thread, or n_jobs sweeps each fit on every core; unset, they use every core."""
+    cfg = hydra_cfg("experiment=ours_plus", *([f"threads={threads}"] if threads else []))
+    assert cfg.callbacks.pseudo_labels.n_jobs == n_jobs
+    assert instantiate(cfg.clustering).n_jobs == n_jobs and instantiate(cfg.baselines.ours_plus).n_jobs == n_jobs
+
+
 @pytest.mark.parametrize("name", sorted(hydra_cfg().baselines))
 def test_baselines_scored_beside_every_run_are_the_experiments_of_that_name(name):
     """`cluster/nmi_<name>` on an `ours` run must mean what `experiment=<name>` would cluster with."""

@@ -6,7 +6,7 @@ pseudo_labels:
   every_n_epochs: 5        # also cluster mid-training, only to log cluster/nmi as the VAEs learn
   log_embeddings: true
   max_embedding_points: 1500
-  n_jobs: -1               # baselines fitted at once in threads, one per core (labels do not depend on it)
+  n_jobs: ${if_null:${threads},-1}  # baselines fitted at once in threads: `threads`, or one per core (same labels)
 reconstructions:
   _target_: terrain.callbacks.ReconstructionLogger
   n_images: 8

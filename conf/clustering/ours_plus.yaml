@@ -13,7 +13,7 @@ min_cluster_share: 0.05
 max_segments: 2000
 max_clusters: 10
 random_state: ${seed}
-n_jobs: -1                   # members fitted at once in threads, one per core (labels do not depend on it)
+n_jobs: ${if_null:${threads},-1}  # members fitted at once in threads: `threads`, or one per core (labels do not depend on it)
 estimator:
   _target_: terrain.clustering.FeatureSwitchingClustering
   n_clusters: null           # set by the consensus, as components_per_cluster and random_state
