@@ -54,6 +54,10 @@ _CONSENSUS = {"components_per_cluster": [4, 6, 8], "n_seeds": 3, "min_cluster_sh
 CANDIDATES["consensus x4,6,8 joint share0.05"] = {**_MEMBER, "consensus": _CONSENSUS}
 CANDIDATES["consensus x4,6,8 joint share0.05 stats"] = {**_MEMBER, "visual_keys": ["visual", "image_stats"],
                                                         "consensus": _CONSENSUS}
+# ... with the camera-wheel lag estimated by each member (terrain.clustering.lag, whose visual side then includes
+# the statistics) and applied
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"] = {**CANDIDATES["consensus x4,6,8 joint share0.05 stats"],
+                                                            "lag_frames": "auto"}
 
 
 def make(params: dict, k: int, seed: int):
@@ -94,8 +98,9 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
                 scores[name].append(nmi(dm.labels("train"), fitted.labels_))
                 scene.setdefault(name, []).append(scores[name][-1])
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
+                lags = sorted({m.lag_frames_ for m in getattr(fitted, "members_", [fitted])})  # a consensus: its members'
                 row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
-                           f"{f', lag {fitted.lag_frames_}' if params.get('lag_frames') == 'auto' else ''})")
+                           f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''})")
             print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
                   flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")
