@@ -124,6 +124,22 @@ def test_lag_is_estimated_and_compensated():
     assert nmi(truth, aligned.labels_) > nmi(truth, blind.labels_) + 5
 
 
+def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
+    """The lag is the platform's: members that estimated it each with their own seed could disagree and cut the
+    consensus's segments at different offsets. The first member estimates it; all apply that one value, and the
+    consensus reports it (cluster/lag_frames)."""
+    from terrain.clustering import ConsensusClustering
+
+    truth, feats = _scene_latents(lag=25)
+    consensus = ConsensusClustering(FeatureSwitchingClustering(scale="median", lag_frames="auto"), 3,
+                                    components_per_cluster=[1, 2], n_seeds=2, min_cluster_share=0.0).fit(feats)
+    assert abs(consensus.lag_frames_ - 25) <= 1 and consensus.lag_gain_ > 10
+    assert {m.lag_frames_ for m in consensus.members_} == {consensus.lag_frames_}
+    blind = ConsensusClustering(FeatureSwitchingClustering(scale="median"), 3, components_per_cluster=[1, 2],
+                                n_seeds=2, min_cluster_share=0.0).fit(feats)
+    assert blind.lag_frames_ == 0 and nmi(truth, consensus.labels_) > nmi(truth, blind.labels_) + 5
+
+
 @pytest.mark.slow
 def test_lag_of_a_synthetic_scene_with_a_known_lead_is_recovered():
     """The simulator's camera sees the floor 0.71 m ahead of the wheel; at a constant 0.8 m/s that is 26.6 frames.

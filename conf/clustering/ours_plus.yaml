@@ -1,7 +1,8 @@
 # Our variant (not the paper's method): a consensus over nine fits of eq. 1-3 with neighbouring settings (3 seeds x
 # 4, 6 and 8 EM components per terrain type), chosen on development scenes (docs/RESULTS.md, "A consensus over
-# neighbouring fits", which says what was known of the reported scenes then). Each member: sequences proposed by
-# both latents (a weak audio channel cannot cut them alone), median scaling, the frames' colour and texture
+# neighbouring fits", which says what was known of the reported scenes then, and "The camera-wheel lag in the
+# consensus"). Each member: the audio shifted by the camera-wheel lag estimated from the data, sequences proposed
+# by both latents (a weak audio channel cannot cut them alone), median scaling, the frames' colour and texture
 # statistics beside z_visual on eq. 3's visual side, no cluster below 5 % of the frames (an outlier stretch
 # cannot take one). One fit swings by 20+ NMI between those settings; the consensus keeps what they agree on.
 # n_clusters: null = the scene's class count.
@@ -22,6 +23,7 @@ estimator:
   n_init: 1                  # the consensus's seeds are the restarts
   min_cluster_share: 0.05
   visual_keys: [visual, image_stats]
+  lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
   # Time bounds at scale (each member is one vote of nine; docs/BENCHMARKS.md, clustering): EM fitted on at
   # most ~6,000 frames, at most 1,000 sequences in eq. 3's matrix. Neither binds on the scenes of RESULTS.md
   # (2,700-5,400 frames, 37-80 sequences per member).

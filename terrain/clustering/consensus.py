@@ -70,6 +70,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     member_agreement_ : float
         Mean NMI between two members' labels (100 = every fit agrees; a low value says the consensus had to
         arbitrate).
+    lag_frames_, lag_gain_ : int, float
+        The camera-wheel lag the members applied and its estimate's gain (the member's attributes): with
+        ``lag_frames="auto"`` the first member estimates it and the others apply that estimate.
     """
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
@@ -116,8 +119,16 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
         # once around all of them (a member's own limit would restore the count while another still runs)
         with threadpool_limits(limits=1, user_api="blas"):
-            self.members_ = Parallel(n_jobs=self.n_jobs, prefer="threads")(
+            first = []
+            if members[0].get_params().get("lag_frames") == "auto":
+                # the camera-wheel lag is the platform's, not a setting to vary: the first member estimates it,
+                # the others apply its estimate (one estimate, not one per seed)
+                first = [members[0].fit(X, recording_ids=recording_ids)]
+                members = [m.set_params(lag_frames=int(first[0].lag_frames_)) for m in members[1:]]
+            self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
+        self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
+        self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
