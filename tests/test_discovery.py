@@ -124,6 +124,19 @@ def test_lag_is_estimated_and_compensated():
     assert nmi(truth, aligned.labels_) > nmi(truth, blind.labels_) + 5
 
 
+def test_a_lag_estimate_at_the_search_bound_is_not_applied():
+    """The camera leads by 25 frames but the search stops at 20: the agreement still rises at the bound, which is
+    then no estimate (applied, it shifted Playground s0's whole route by 3 s and cost 69 NMI): lag 0 and a warning
+    that names the bound and the setting to raise."""
+    truth, feats = _scene_latents(lag=25)
+    with pytest.warns(UserWarning, match=r"search bound \(20 frames\).*max_lag_frames"):
+        est = estimate_lag(feats["audio"], feats["visual"], max_lag=20, n_clusters=3)
+    assert est.frames == 0 and est.gain == 0.0 and int(np.argmax(est.curve)) == 20
+    with pytest.warns(UserWarning, match="search bound"):
+        fitted = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=20).fit(feats)
+    assert fitted.lag_frames_ == 0
+
+
 def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
     """The lag is the platform's: members that estimated it each with their own seed could disagree and cut the
     consensus's segments at different offsets. The first member estimates it; all apply that one value, and the

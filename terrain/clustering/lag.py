@@ -4,11 +4,13 @@ The camera sees the floor ahead; the microphone hears it when the wheel gets the
 what the camera shows, so a labelling that follows the audio is late by L frames. The estimate: cluster the audio
 frames and the visual frames separately (K-means), and take the shift L in 0..max_lag at which the audio
 clustering of frame t + L agrees best (NMI) with the visual clustering of frame t. No ground truth is used; a
-modality without terrain structure gives a flat curve, reported as a small ``gain``.
+modality without terrain structure gives a flat curve, reported as a small ``gain``. A best shift at the search
+bound is no estimate (the agreement still rises there): it is reported as 0, with a warning.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +48,13 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
 
     curve = np.array([agreement(lag) for lag in range(max_lag + 1)])
     best = int(np.argmax(curve))
+    if best == max_lag > 0:
+        # The agreement still rises at the end of the search: the data support no shift inside it, and applying
+        # the bound as if it were an estimate shifted a whole route's audio by 3 s (docs/RESULTS.md, "The
+        # camera-wheel lag in the consensus"). No shift then.
+        warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag "
+                      "0); if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=2)
+        best = 0
     return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
 
 
