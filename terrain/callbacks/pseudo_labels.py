@@ -18,8 +18,8 @@ from typing import Any, Mapping
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.loggers import TensorBoardLogger
 from joblib import Parallel, delayed
+from lightning.pytorch.loggers import TensorBoardLogger
 from sklearn.base import clone
 from threadpoolctl import threadpool_limits
 
@@ -184,8 +184,8 @@ class PseudoLabelCallback(L.Callback):
     end and logged as ``cluster/nmi_<name>`` (a like-for-like comparison on one representation); those needing
     feature keys the representation lacks are listed in ``skipped_baselines``. A clusterer configured with
     ``n_clusters=None`` gets the scene's class count. ``every_n_epochs`` > 0 also clusters during training, only
-    to log ``cluster/nmi`` as the encoders learn. ``n_jobs``: baselines fitted at once (:func:`cluster`). Writes ``pseudo_labels.csv`` (frame, pseudo_label, audio_label,
-    label, recording) atomically into ``output_dir``.
+    to log ``cluster/nmi`` as the encoders learn. ``n_jobs``: baselines fitted at once (:func:`cluster`). Writes
+    ``pseudo_labels.csv`` (frame, pseudo_label, audio_label, label, recording) atomically into ``output_dir``.
     """
 
     def __init__(self, clusterer: Any, baselines: Mapping[str, Any] | None = None,
