@@ -4,6 +4,7 @@ _target_: terrain.models.TerrainClassifier
 backbone: resnet50
 weights_path: null
 augment: true
+max_rotation_deg: 0.0  # random rotation of training images, up to this angle (0 = flips only)
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true
