@@ -17,6 +17,7 @@ from torchmetrics.classification import (MulticlassAccuracy, MulticlassConfusion
 from torchmetrics.clustering import NormalizedMutualInfoScore
 
 from terrain.models.components import augment_ground, build_resnet
+from terrain.models.components.augment import ROTATIONS
 
 # torchmetrics' NMI builds a sparse contingency table and torch warns on every call that it skips invariant checks
 warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")
@@ -31,8 +32,8 @@ class TerrainClassifier(L.LightningModule):
     ground truth) name each output for reports and predict, and map predictions to classes in ``test_step``;
     without them outputs are ``cluster k``. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
     the checkpoint, so that predict prepares camera frames exactly as training did. ``augment`` applies
-    :func:`augment_ground` to training batches (flips, lighting jitter, and a random rotation of up to
-    ``max_rotation_deg``: the platform crosses a floor at any heading).
+    :func:`augment_ground` to training batches (flips, lighting jitter and, by ``rotation``, quarter turns
+    or any angle: the platform crosses a floor at any heading).
 
     ``optimizer`` and ``scheduler`` are partials (Hydra ``_partial_``): ``optimizer(params)`` and
     ``scheduler(optimizer, total_steps=N)`` with N the fit's optimiser steps (``OneCycleLR`` takes exactly that),
@@ -51,7 +52,7 @@ class TerrainClassifier(L.LightningModule):
                  optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., torch.optim.lr_scheduler.LRScheduler] | None = None,
                  label_key: str = "pseudo_label",
-                 augment: bool = True, max_rotation_deg: float = 0.0, class_names: Sequence[str] | None = None,
+                 augment: bool = True, rotation: str = "none", class_names: Sequence[str] | None = None,
                  cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None):
         super().__init__()
         if cluster_to_class is not None:
@@ -59,8 +60,8 @@ class TerrainClassifier(L.LightningModule):
                     not all(0 <= c < len(class_names) for c in cluster_to_class):
                 raise ValueError(f"cluster_to_class must give each of the {num_classes} outputs a class index into "
                                  f"class_names, got {cluster_to_class!r} for {class_names!r}")
-        if not 0.0 <= max_rotation_deg <= 180.0:
-            raise ValueError(f"max_rotation_deg must be in [0, 180] (0 = no rotation), got {max_rotation_deg}")
+        if rotation not in ROTATIONS:
+            raise ValueError(f"rotation must be one of {', '.join(ROTATIONS)}, got {rotation!r}")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         # channels_last: the convolutions' fast layout on CPUs (oneDNN) and tensor cores (measured in BENCHMARKS.md)
         self.net = build_resnet(backbone, num_classes, weights_path).to(memory_format=torch.channels_last)
@@ -94,7 +95,7 @@ class TerrainClassifier(L.LightningModule):
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         x, y = batch["image"], batch[self.hparams.label_key]
         if self.hparams.augment:
-            x = augment_ground(x, self.hparams.max_rotation_deg)
+            x = augment_ground(x, self.hparams.rotation)
         logits = self(x)
         loss = F.cross_entropy(logits, y)
         self.log("train/loss", loss, prog_bar=True, on_step=True, on_epoch=True, batch_size=len(y))

@@ -4,7 +4,7 @@ _target_: terrain.models.TerrainClassifier
 backbone: resnet18
 weights_path: null
 augment: true
-max_rotation_deg: 0.0  # random rotation of training images, up to this angle (0 = flips only)
+rotation: none  # none | quarter (exact 90° turns) | any (any angle, resampled): the floor is crossed at any heading
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true

@@ -1,0 +1,86 @@
+"""The classifier's training augmentation (terrain.models.components.augment)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from terrain.models import TerrainClassifier
+from terrain.models.components import augment_ground
+from terrain.models.components.augment import rotate
+
+
+def test_a_quarter_turn_is_rot90_in_each_direction():
+    """The rotation matrix and grid convention: +90° and -90° are torch.rot90 with k = 1 and k = -1 (a sign or
+    transposition slip in theta would swap them or shear the image)."""
+    x = torch.rand(2, 3, 16, 16)
+    y = rotate(x, torch.tensor([math.pi / 2, -math.pi / 2]), mode="bilinear")
+    torch.testing.assert_close(y[0], torch.rot90(x[0], 1, (-2, -1)), atol=1e-5, rtol=0)
+    torch.testing.assert_close(y[1], torch.rot90(x[1], -1, (-2, -1)), atol=1e-5, rtol=0)
+
+
+def test_rotation_leaves_no_blank_corners():
+    """Borders are reflected: a uniform floor stays uniform at 45° (zero padding would put dark corners, a cue no
+    test frame has)."""
+    x = torch.full((1, 3, 32, 32), 0.7)
+    torch.testing.assert_close(rotate(x, torch.tensor([math.pi / 4])), x, atol=1e-5, rtol=0)
+
+
+def _flips_and_jitter(x: torch.Tensor) -> torch.Tensor:
+    """The augmentation as it was before rotation existed (the draws every earlier result was trained with)."""
+    if torch.rand(()) < 0.5:
+        x = x.flip(-1)
+    if torch.rand(()) < 0.5:
+        x = x.flip(-2)
+    gain = 1 + 0.2 * (torch.rand(len(x), 1, 1, 1) - 0.5)
+    shift = 0.2 * (torch.rand(len(x), 1, 1, 1) - 0.5)
+    return x * gain + shift
+
+
+def test_without_rotation_the_draws_are_those_of_before():
+    """rotation "none" consumes the generator exactly as the flips-and-jitter augmentation did, so a run with
+    rotation off trains on the same batches as the results recorded before it."""
+    x = torch.rand(8, 3, 16, 16)
+    for seed in range(4):
+        torch.manual_seed(seed)
+        expected = _flips_and_jitter(x)
+        torch.manual_seed(seed)
+        torch.testing.assert_close(augment_ground(x, "none"), expected, atol=0, rtol=0)
+
+
+def test_any_angle_draws_an_angle_per_image_and_is_seeded():
+    x = torch.rand(1, 3, 24, 24).expand(6, -1, -1, -1).contiguous()
+    torch.manual_seed(3)
+    a = augment_ground(x, "any", jitter=0.0)
+    torch.manual_seed(3)
+    torch.testing.assert_close(augment_ground(x, "any", jitter=0.0), a, atol=0, rtol=0)
+    assert all((a[i] - a[0]).abs().max() > 1e-2 for i in range(1, 6))  # six copies, six angles
+
+
+def test_quarter_turns_are_exact_and_reach_all_eight_orientations():
+    """"quarter" only permutes pixels (no resampling: the texture's fine grain is what tells some floors apart),
+    and over a few batches every image meets each of the 8 orientations of the square's symmetry group."""
+    x = torch.arange(16.0).reshape(1, 1, 4, 4).expand(64, -1, -1, -1).contiguous()
+    orientations = [torch.rot90(t, k, (-2, -1)) for t in (x[0], x[0].transpose(-1, -2)) for k in range(4)]
+    seen = set()
+    torch.manual_seed(0)
+    for _ in range(8):
+        out = augment_ground(x, "quarter", jitter=0.0)
+        for img in out:
+            match = [i for i, o in enumerate(orientations) if torch.equal(img, o)]
+            assert len(match) == 1, "not an exact quarter turn or mirror of the input"
+            seen.add(match[0])
+    assert seen == set(range(8))
+
+
+def test_bad_augmentation_settings_are_refused_with_the_reason():
+    with pytest.raises(ValueError, match=r"rotation must be one of none, quarter, any, got 'half'"):
+        augment_ground(torch.rand(2, 3, 8, 8), "half")
+    with pytest.raises(ValueError, match=r"expected a batch of images \(N, C, H, W\), got shape \(3, 8, 8\)"):
+        augment_ground(torch.rand(3, 8, 8), "any")
+    with pytest.raises(ValueError, match=r"rotation 'quarter' needs square images, got 8x6"):
+        augment_ground(torch.rand(2, 3, 8, 6), "quarter")
+    with pytest.raises(ValueError, match=r"rotation must be one of none, quarter, any, got True"):
+        TerrainClassifier(2, backbone="resnet18", rotation=True)
