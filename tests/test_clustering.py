@@ -104,6 +104,8 @@ def test_agglomerative_on_precomputed_distances_and_auto_k():
         agglomerate(np.zeros((2, 3)), 2)
     with pytest.raises(ValueError, match="linkage must be one of"):
         agglomerate(D, 2, linkage="ward")
+    with pytest.raises(ValueError, match="n_clusters must be a positive int or 'auto', got True"):
+        agglomerate(D, True)
 
 
 def test_weighted_silhouette():
@@ -140,6 +142,10 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(scale="whiten"), "scale must be one of"),
     (FeatureSwitchingClustering(lag_frames=-1), "lag_frames must be a non-negative int or 'auto'"),
     (FeatureSwitchingClustering(n_init=0), "n_init must be a positive int"),
+    # True is an int to Python: a YAML `n_init: yes` must not become one restart unnoticed
+    (FeatureSwitchingClustering(n_init=True), "n_init must be a positive int, got True"),
+    (FeatureSwitchingClustering(n_clusters=True), "n_clusters must be a positive int or 'auto', got True"),
+    (FeatureSwitchingClustering(lag_frames=False), "lag_frames must be a non-negative int or 'auto', got False"),
     (FeatureSwitchingClustering(min_cluster_share=1.0), r"min_cluster_share must be in \[0, 1\), got 1.0"),
     (FeatureSwitchingClustering(max_em_frames=0), "max_em_frames must be a positive int or None, got 0"),
     (FrameClustering("em", ["audio"], max_em_frames=2.5), "max_em_frames must be a positive int or None, got 2.5"),

@@ -120,6 +120,7 @@ def test_split_without_labels(tmp_path):
 @pytest.mark.parametrize("kwargs, message", [
     (dict(frame_stride=0), "frame_stride must be an int >= 1 or a mapping stage -> int >= 1, got 0"),
     (dict(frame_stride={"classifier": 0}), r"frame_stride must be .* got \{'classifier': 0\}"),
+    (dict(frame_stride={"classifier": True}), r"frame_stride must be .* got \{'classifier': True\}"),
     (dict(val_fraction=0.7), r"val_fraction must be in \[0, 0.5\)"),
     (dict(features={"n_mfccs": 26}), r"unknown feature parameters \['n_mfccs'\]"),
 ])

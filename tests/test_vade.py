@@ -45,6 +45,8 @@ def test_bad_arguments():
         VaDE(modalities=["lidar"])
     with pytest.raises(ValueError, match="VaDE needs a fixed cluster count .* set model.representation.n_clusters"):
         VaDE(n_clusters="auto")
+    with pytest.raises(ValueError, match="VaDE needs a fixed cluster count .* got n_clusters=True"):
+        VaDE(n_clusters=True)
 
 
 def test_mixture_is_initialised_from_a_seeded_gmm_on_the_pretrained_encoder(data_dir, tiny_scene):

@@ -25,8 +25,13 @@ def as_labels(labels, name: str = "labels") -> np.ndarray:
     return labels
 
 
+def is_int(value) -> bool:
+    """An int that is not a bool (``True`` is an int to Python, never a count or a shift to a user)."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
+
+
 def _is_positive_int(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, np.integer)) and value >= 1
+    return is_int(value) and value >= 1
 
 
 def check_positive_int(value, name: str) -> None:

@@ -10,6 +10,8 @@ from scipy.cluster.hierarchy import linkage as linkage_tree
 from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
 
+from terrain.clustering._validation import is_int
+
 LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
 
 
@@ -77,7 +79,7 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
             warnings.warn(f"min_cluster_share={min_cluster_share}: no K in 2..{max_clusters} gives clusters that "
                           "heavy; one cluster", UserWarning, stacklevel=2)
         return best if best is not None else np.zeros(n, dtype=np.int64)
-    if not isinstance(n_clusters, (int, np.integer)) or n_clusters < 1:
+    if not is_int(n_clusters) or n_clusters < 1:
         raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
     k = min(int(n_clusters), n)
     if min_cluster_share == 0 or k == 1:

@@ -17,7 +17,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils.validation import check_is_fitted
 
-from terrain.clustering._validation import as_features, check_positive_int_or_none
+from terrain.clustering._validation import as_features, check_positive_int_or_none, is_int
 from scipy.spatial.distance import cdist
 
 from terrain.clustering.affinity import SCALES, DistanceScale, standardise
@@ -35,7 +35,7 @@ def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
     if n_clusters is None:
         raise ValueError(f"{name} is None: give a positive int or 'auto' (the training pipeline replaces None by "
                          "the scene's class count before fitting)")
-    if n_clusters != "auto" and not (isinstance(n_clusters, (int, np.integer)) and n_clusters >= 1):
+    if n_clusters != "auto" and not (is_int(n_clusters) and n_clusters >= 1):
         raise ValueError(f"{name} must be a positive int or 'auto', got {n_clusters!r}")
 
 
@@ -237,7 +237,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"scale must be one of {SCALES}, got {self.scale!r}")
         for name in ("components_per_cluster", "n_init", "max_lag_frames", "max_sequences"):
             value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < (0 if name == "max_lag_frames" else 1):
+            if not is_int(value) or value < (0 if name == "max_lag_frames" else 1):
                 raise ValueError(f"{name} must be a{' non-negative' if name == 'max_lag_frames' else ' positive'} "
                                  f"int, got {value!r}")
         if isinstance(self.min_cluster_share, bool) or not isinstance(self.min_cluster_share, (int, float)) \
@@ -246,7 +246,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
-        if self.lag_frames != "auto" and not (isinstance(self.lag_frames, (int, np.integer)) and self.lag_frames >= 0):
+        if self.lag_frames != "auto" and not (is_int(self.lag_frames) and self.lag_frames >= 0):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
 
     def _components(self) -> int | str:

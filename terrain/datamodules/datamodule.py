@@ -113,7 +113,7 @@ class TerrainDataModule(L.LightningDataModule):
         if not scene.get("name"):
             raise ValueError("scene.name is required (a synthetic preset or the directory name of a recorded scene)")
         strides = list(frame_stride.values()) if isinstance(frame_stride, Mapping) else [frame_stride]
-        if not strides or not all(isinstance(v, int) and v >= 1 for v in strides):
+        if not strides or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in strides):
             raise ValueError(f"frame_stride must be an int >= 1 or a mapping stage -> int >= 1, got {frame_stride}")
         if not 0.0 <= val_fraction < 0.5:
             raise ValueError(f"val_fraction must be in [0, 0.5), got {val_fraction}")

@@ -57,7 +57,7 @@ class VaDE(RepresentationModule):
     def __init__(self, modalities: Sequence[str] = ("audio",), n_clusters: int = 4, audio: dict | None = None,
                  visual: dict | None = None, pretrain_epochs: int = 5, optimizer: OptimizerFactory | None = None,
                  init_seed: int = 0, kl_warmup_epochs: int = 0):
-        if not isinstance(n_clusters, int) or n_clusters < 1:
+        if isinstance(n_clusters, bool) or not isinstance(n_clusters, int) or n_clusters < 1:
             raise ValueError(f"VaDE needs a fixed cluster count (its mixture size), got n_clusters={n_clusters!r}; "
                              "set model.representation.n_clusters to an int (or null for the scene's class count)")
         unknown = set(modalities) - set(MODALITY_KEYS)
