@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from helpers import ROOT, make_cfg, make_recorded_split, read_csv
-from terrain.clustering import FeatureSwitchingClustering, FrameClustering
+from terrain.clustering import ConsensusClustering, FeatureSwitchingClustering, FrameClustering
 from terrain.datamodules import features as F
 from terrain.datamodules.features import FeatureConfig, cache_entry, load_split_features
 from terrain.datamodules.preprocessing import ImagePreprocessing
@@ -193,6 +193,12 @@ def test_fewer_sequences_than_clusters_is_warned():
     with pytest.warns(UserWarning, match=r"only 2 sequences to merge into n_clusters=4: the pseudo labels have 2"):
         model = FeatureSwitchingClustering(n_clusters=4, components_per_cluster=1, n_sequence_components=2).fit(X)
     assert model.n_clusters_ == 2
+    consensus = ConsensusClustering(FeatureSwitchingClustering(components_per_cluster=1, n_sequence_components=2),
+                                    n_clusters=4, components_per_cluster=[1], n_seeds=2)
+    with pytest.warns(UserWarning, match=r"only 2 consensus segments to merge into n_clusters=4: the pseudo labels "
+                                         r"have 2 clusters"):
+        consensus.fit(X)
+    assert consensus.n_clusters_ == 2
 
 
 @pytest.mark.parametrize("key, value, message", [

@@ -13,6 +13,7 @@ it looks at labels.
 from __future__ import annotations
 
 import itertools
+import warnings
 from typing import Mapping
 
 import numpy as np
@@ -137,6 +138,10 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         votes = member_labels[first]  # (n_segments, n_members)
         counts = np.bincount(self.sequence_ids_)
         reference = np.sort(np.argsort(-counts, kind="stable")[:self.max_segments])
+        if self.n_clusters != "auto" and len(counts) < self.n_clusters:
+            warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
+                          f"pseudo labels have {len(counts)} clusters (the members found too few sequences; raise "
+                          "components_per_cluster)", UserWarning, stacklevel=2)
 
         def disagreement(rows: np.ndarray) -> np.ndarray:
             return (votes[rows, None, :] != votes[None, reference, :]).mean(axis=2)
