@@ -143,7 +143,10 @@ def test_chunks_and_the_reused_buffer_change_nothing():
     """Short last chunk, buffer reused across chunks (stale rows must not leak into the next frames)."""
     audio = (0.1 * np.random.default_rng(1).standard_normal(22050 * 3)).astype(np.float32)
     whole = mfcc_per_frame(audio, 22050, 80, 30.0, FeatureConfig(chunk_frames=80))
-    np.testing.assert_array_equal(mfcc_per_frame(audio, 22050, 80, 30.0, FeatureConfig(chunk_frames=7)), whole)
+    # equal up to float32 rounding: the FFT library may pick other kernels for another batch size (AMD EPYC:
+    # 1e-5 on values up to 55); a stale row or a misplaced chunk differs by whole units
+    np.testing.assert_allclose(mfcc_per_frame(audio, 22050, 80, 30.0, FeatureConfig(chunk_frames=7)), whole,
+                               atol=1e-4, rtol=1e-5)
     odd = mfcc_per_frame(audio[:22049 * 3], 22049, 80, 30.0, FeatureConfig(sample_rate=None, chunk_frames=9))
     assert odd.shape == (80, 26) and np.isfinite(odd).all()
 
