@@ -4,7 +4,8 @@ _target_: terrain.models.TerrainClassifier
 backbone: resnet50
 weights_path: null
 augment: true
-rotation: none  # none | quarter (exact 90° turns) | any (any angle, resampled): the floor is crossed at any heading
+rotation: quarter  # none | quarter (exact 90° turns) | any (any angle, resampled): the floor is crossed at any
+# heading; quarter chosen on development pairs by a weak margin (+3.0 over 10 noisy pairs: docs/RESULTS.md)
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true
