@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 from torch.utils.data import DataLoader, IterableDataset
 from tqdm.auto import tqdm
 
+from terrain.checks import is_int
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, estimate_frame_count,
                                        iter_frames, read_scene_info, video_source)
@@ -139,7 +140,7 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
 def main(cfg: DictConfig) -> None:
     threads = cfg.get("threads")
     if threads is not None:
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        if not is_int(threads) or threads < 1:
             raise ValueError(f"threads must be a whole number >= 1 or null, got {threads!r}")
         torch.set_num_threads(threads)
     summary = predict(cfg.ckpt_path, cfg.input, cfg.output, cfg.batch_size, cfg.accelerator)

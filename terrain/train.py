@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from terrain.callbacks import PseudoLabelCallback, PseudoLabels
 from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
+from terrain.checks import is_int
 from terrain.io import atomic_write_json
 from terrain.log import RankedLogger
 from terrain.runs import RUN_FILE, config_differences, peak_rss_mib, read_run, write_run
@@ -79,7 +80,7 @@ def check_config(cfg: DictConfig) -> None:
         value = OmegaConf.select(cfg, key)
         if none_ok and value is None:
             return
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        if not is_int(value) or value < minimum:
             raise ValueError(f"{key} must be a whole number >= {minimum}{' or null' if none_ok else ''}, "
                              f"got {value!r}")
 

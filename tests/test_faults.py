@@ -204,6 +204,8 @@ def test_fewer_sequences_than_clusters_is_warned():
 @pytest.mark.parametrize("key, value, message", [
     ("crop_size", 0, r"data.features.crop_size must be a whole number >= 1 or null, got 0"),
     ("image_size", 0, r"data.features.image_size must be a whole number >= 1, got 0"),
+    ("chunk_frames", True, r"data.features.chunk_frames must be a whole number >= 1, got True"),
+    ("window_s", float("nan"), r"data.features.window_s must be a number >= 0, got nan"),
     ("n_mfcc", 40, r"data.features.n_mfcc=40 exceeds n_mels=26"),
     ("window_s", 0.0, r"data.features.window_s must be > 0 seconds"),
 ])
@@ -366,6 +368,7 @@ def test_labels_csv_in_latin1(tmp_path):
 @pytest.mark.parametrize("override, message", [
     ("seed=abc", r"seed must be a whole number >= 0, got 'abc'"),
     ("threads=0", r"threads must be a whole number >= 1 or null, got 0"),
+    ("threads=true", r"threads must be a whole number >= 1 or null, got True"),
     ("stages.representation.max_epochs=0", r"stages.representation.max_epochs must be a whole number >= 1, got 0"),
 ])
 def test_config_values_without_a_meaning_are_refused_by_key(tmp_path, override, message):

@@ -59,6 +59,9 @@ def write_yaml(root: Path, text: str) -> None:
     ("name: x\nfps: 30\n", r"no 'classes' given"),
     ("name: x\nfps: 30\nclasses: []\n", r"no 'classes' given"),
     ("name: x\nfps: -3\nclasses: [A]\n", r"'fps' must be a positive number"),
+    # YAML reads `yes` as True and `.nan` as a float: neither is a frame rate
+    ("name: x\nfps: yes\nclasses: [A]\n", r"'fps' must be a positive number, got True"),
+    ("name: x\nfps: .nan\nclasses: [A]\n", r"'fps' must be a positive number, got nan"),
     ("name: x\nfps: 30\nclasses: [A, A]\n", r"lists a name twice"),
     ("fps: [30\n", r"not valid YAML"),
     ("- just\n- a list\n", r"expected a mapping with name, fps and classes"),

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from terrain.checks import is_int
+
 
 def as_features(X, name: str = "X", n_rows: int | None = None) -> np.ndarray:
     X = np.asarray(X, dtype=np.float64)
@@ -23,11 +25,6 @@ def as_labels(labels, name: str = "labels") -> np.ndarray:
     if not np.issubdtype(labels.dtype, np.integer):
         raise ValueError(f"{name} must be integers, got {labels.dtype}")
     return labels
-
-
-def is_int(value) -> bool:
-    """An int that is not a bool (``True`` is an int to Python, never a count or a shift to a user)."""
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
 
 
 def _is_positive_int(value) -> bool:

@@ -10,7 +10,7 @@ from scipy.cluster.hierarchy import linkage as linkage_tree
 from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
 
-from terrain.clustering._validation import is_int
+from terrain.checks import is_int
 
 LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
 

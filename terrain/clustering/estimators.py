@@ -14,12 +14,12 @@ import warnings
 from typing import Mapping, Sequence
 
 import numpy as np
+from scipy.spatial.distance import cdist
 from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils.validation import check_is_fitted
 
-from terrain.clustering._validation import as_features, check_positive_int_or_none, is_int
-from scipy.spatial.distance import cdist
-
+from terrain.checks import is_finite_number, is_int
+from terrain.clustering._validation import as_features, check_positive_int_or_none
 from terrain.clustering.affinity import SCALES, DistanceScale, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
@@ -240,8 +240,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             if not is_int(value) or value < (0 if name == "max_lag_frames" else 1):
                 raise ValueError(f"{name} must be a{' non-negative' if name == 'max_lag_frames' else ' positive'} "
                                  f"int, got {value!r}")
-        if isinstance(self.min_cluster_share, bool) or not isinstance(self.min_cluster_share, (int, float)) \
-                or not 0.0 <= self.min_cluster_share < 1.0:
+        if not is_finite_number(self.min_cluster_share) or not 0.0 <= self.min_cluster_share < 1.0:
             raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
         check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         if self.proposal not in PROPOSALS:

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
+from terrain.checks import is_int
 from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached,
                                           join_recordings, read_cached, recording_features)
 from terrain.datamodules.preprocessing import ImagePreprocessing
@@ -113,7 +114,7 @@ class TerrainDataModule(L.LightningDataModule):
         if not scene.get("name"):
             raise ValueError("scene.name is required (a synthetic preset or the directory name of a recorded scene)")
         strides = list(frame_stride.values()) if isinstance(frame_stride, Mapping) else [frame_stride]
-        if not strides or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in strides):
+        if not strides or not all(is_int(v) and v >= 1 for v in strides):
             raise ValueError(f"frame_stride must be an int >= 1 or a mapping stage -> int >= 1, got {frame_stride}")
         if not 0.0 <= val_fraction < 0.5:
             raise ValueError(f"val_fraction must be in [0, 0.5), got {val_fraction}")
@@ -187,8 +188,8 @@ class TerrainDataModule(L.LightningDataModule):
                  "".join(f", {k} in {v} drives" for k, v in drives.items()))
 
     def stride(self, stage: str) -> int:
-        if isinstance(self.frame_stride, int):
-            return self.frame_stride
+        if not isinstance(self.frame_stride, Mapping):  # one stride for every stage (checked in __init__)
+            return int(self.frame_stride)
         if stage not in self.frame_stride:
             raise ValueError(f"data.frame_stride has no entry for stage {stage!r} (it has {sorted(self.frame_stride)})")
         return self.frame_stride[stage]

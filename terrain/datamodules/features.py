@@ -36,6 +36,7 @@ import torch
 import torchaudio
 from tqdm.auto import tqdm
 
+from terrain.checks import is_finite_number, is_int
 from terrain.datamodules.preprocessing import crop_resize
 from terrain.datamodules.scene import (
     SceneFormatError,
@@ -82,7 +83,7 @@ class FeatureConfig:
         def positive_int(name, value, none_ok=False):
             if none_ok and value is None:
                 return
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"data.features.{name} must be a whole number >= 1{' or null' if none_ok else ''}, "
                                  f"got {value!r}")
 
@@ -95,7 +96,7 @@ class FeatureConfig:
                              f"{self.n_mels} mel energies has {self.n_mels} coefficients)")
         for name in ("window_s", "audio_tolerance_s", "preemphasis", "f_min"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            if not is_finite_number(value) or value < 0:
                 raise ValueError(f"data.features.{name} must be a number >= 0, got {value!r}")
         if self.window_s <= 0:
             raise ValueError(f"data.features.window_s must be > 0 seconds, got {self.window_s!r}")

@@ -24,6 +24,8 @@ import numpy as np
 import soundfile as sf
 import yaml
 
+from terrain.checks import is_finite_number
+
 SPLITS = ("train", "test")
 VIDEO_NAMES = ("video.mp4", "video.avi", "video.mkv", "video.mov")
 AUDIO_NAMES = ("audio.wav", "audio.flac")
@@ -63,7 +65,7 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
     if "fps" not in meta:
         raise SceneFormatError(f"{path}: no 'fps' given; add the video frame rate, e.g. 'fps: 30'")
     fps = meta["fps"]
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+    if not is_finite_number(fps) or fps <= 0:
         raise SceneFormatError(f"{path}: 'fps' must be a positive number, got {fps!r}")
     classes = meta.get("classes")
     if not classes:

@@ -27,6 +27,7 @@ import torch
 from sklearn.mixture import GaussianMixture
 from torch import nn
 
+from terrain.checks import is_int
 from terrain.inference import map_batches
 from terrain.models.losses import gaussian_recon
 from terrain.models.representation import MODALITY_KEYS, OptimizerFactory, RepresentationModule
@@ -57,13 +58,13 @@ class VaDE(RepresentationModule):
     def __init__(self, modalities: Sequence[str] = ("audio",), n_clusters: int = 4, audio: dict | None = None,
                  visual: dict | None = None, pretrain_epochs: int = 5, optimizer: OptimizerFactory | None = None,
                  init_seed: int = 0, kl_warmup_epochs: int = 0):
-        if isinstance(n_clusters, bool) or not isinstance(n_clusters, int) or n_clusters < 1:
+        if not is_int(n_clusters) or n_clusters < 1:
             raise ValueError(f"VaDE needs a fixed cluster count (its mixture size), got n_clusters={n_clusters!r}; "
                              "set model.representation.n_clusters to an int (or null for the scene's class count)")
         unknown = set(modalities) - set(MODALITY_KEYS)
         if not modalities or unknown:
             raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
-        if isinstance(kl_warmup_epochs, bool) or not isinstance(kl_warmup_epochs, int) or kl_warmup_epochs < 0:
+        if not is_int(kl_warmup_epochs) or kl_warmup_epochs < 0:
             raise ValueError(f"kl_warmup_epochs must be a whole number >= 0, got {kl_warmup_epochs!r}")
         builders = {"audio": lambda: audio_vae_net(**(audio or {})), "visual": lambda: visual_vae_net(**(visual or {}))}
         super().__init__({m: builders[m]() for m in modalities}, optimizer)
