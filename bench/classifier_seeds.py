@@ -44,13 +44,16 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     dm.install_pseudo_labels(result.labels)
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
                              class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
+                             cluster_to_majority_class=result.cluster_to_majority_class(),
                              preprocessing=dm.preprocessing.to_dict())
     t = time.perf_counter()
     make_trainer(cfg, "classifier", []).fit(classifier, datamodule=dm)
     fit_s = time.perf_counter() - t
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
-    return {"accuracy": classifier.test_scores["accuracy"], "macro_f1": classifier.test_scores["macro_f1"],
-            "fit_s": fit_s}
+    scores = classifier.test_scores
+    return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
+            # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
+            "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s}
 
 
 def main() -> None:

@@ -148,7 +148,9 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
             for cls, s in r["test"]["per_class"].items():
                 for k in ("precision", "recall", "f1"):
                     per_class[(r["experiment"], r["scene"], cls)][k].append(s[k])
-        for key, title in (("accuracy", "Test accuracy (%)"), ("macro_f1", "Test macro F1 (%)")):
+        for key, title in (("accuracy", "Test accuracy (%)"), ("macro_f1", "Test macro F1 (%)"),
+                           ("accuracy_majority_map", "Test accuracy, each cluster named by its train-split majority "
+                                                     "(%; a diagnostic, not the paper's one-to-one score)")):
             table = _per_scene_table(test_runs, scenes, key)
             if table:
                 tables[f"test_{key}"] = table

@@ -229,6 +229,7 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
     dm.install_pseudo_labels(result.labels)
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
                              class_names=list(dm.classes), cluster_to_class=result.cluster_to_class(),
+                             cluster_to_majority_class=result.cluster_to_majority_class(),
                              preprocessing=dm.preprocessing.to_dict())
     fit_stage(cfg, "classifier", classifier, dm, [])
     timings["classifier_s"] = time.perf_counter() - t

@@ -27,7 +27,8 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     assert result.metrics["n_sequences"] == 4 and result.sequence_ids.tolist() == np.repeat([0, 1, 2, 3], 30).tolist()
     hmap = HungarianMap().fit(truth, result.labels, 2)
     assert result.cluster_to_class() == hmap.mapping_.tolist()
-    assert result.metrics["mapped_accuracy"] == pytest.approx(100.0)
+    assert result.metrics["mapped_accuracy"] == pytest.approx(100.0) == result.metrics["purity"]
+    assert result.cluster_to_majority_class() == hmap.majority_.tolist()
     unlabelled = cluster(feats, FeatureSwitchingClustering(2, n_sequence_components=2), {}, None, 2)
     assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics
 
@@ -122,3 +123,18 @@ def test_image_statistics_refuse_what_is_not_a_batch_of_rgb_images():
         with pytest.raises(ValueError, match=r"images must have shape \(batch, 3, height, width\) with height and "
                                              rf"width >= 2, got \({', '.join(map(str, shape))}\)"):
             image_statistics(torch.zeros(shape))
+
+
+def test_pseudo_labels_round_trip_with_both_maps_and_read_a_file_from_before_the_majority_map(tmp_path):
+    truth = np.array([0, 0, 0, 0, 1, 1])
+    labels = np.array([0, 0, 1, 1, 2, 2])  # class 0 split in two: one-to-one and majority maps differ
+    result = PseudoLabels(labels=labels, audio_labels=None, sequence_ids=None, features={},
+                          class_map=HungarianMap().fit(truth, labels, 2))
+    result.save(tmp_path / "p.npz")
+    back = PseudoLabels.load(tmp_path / "p.npz")
+    assert back.cluster_to_class() == result.cluster_to_class()
+    assert back.cluster_to_majority_class() == result.cluster_to_majority_class() == [0, 0, 1]
+    with np.load(tmp_path / "p.npz", allow_pickle=False) as z:  # as written before 2026-12-17
+        np.savez(tmp_path / "old.npz", **{k: z[k] for k in z.files if k != "majority_map"})
+    old = PseudoLabels.load(tmp_path / "old.npz")
+    assert old.cluster_to_class() == result.cluster_to_class() and old.cluster_to_majority_class() is None

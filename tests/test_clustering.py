@@ -246,6 +246,17 @@ def test_hungarian_map_one_to_one_then_majority():
         m.transform([7])
 
 
+def test_majority_map_names_a_split_class_twice_and_a_joined_one_once():
+    """WH's failure in small: class 0 split over clusters 0 and 1, classes 1 and 2 joined in cluster 2. The
+    one-to-one map must name cluster 1 something other than class 0; the majority map names it class 0."""
+    truth = np.array([0, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2])
+    clusters = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 2, 2])
+    m = HungarianMap().fit(truth, clusters, n_classes=3)
+    assert m.majority_.tolist() == [0, 0, 1]
+    assert sorted(m.mapping_.tolist()) == [0, 1, 2] and m.mapping_[2] == 1
+    assert (m.majority_[clusters] == truth).mean() > (m.transform(clusters) == truth).mean()
+
+
 def test_anchor_frames_keep_an_outlier_sequence_from_taking_a_cluster():
     rng = np.random.default_rng(0)
     # two terrains in long runs, and a 5-frame burst far from both (a stop, say) between them

@@ -213,6 +213,41 @@ def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
     assert model.test_scores["per_class"]["C"] == {"precision": 0.0, "recall": 0.0, "f1": 0.0, "support": 0}
 
 
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")
+def test_the_majority_map_accuracy_is_a_second_score_beside_the_one_to_one_one():
+    from terrain.models import TerrainClassifier
+
+    # three outputs; outputs 0 and 1 are both mostly class 0 on the train split, so the one-to-one map names 1 "B"
+    model = TerrainClassifier(3, backbone="resnet18", class_names=["A", "B", "C"], cluster_to_class=[0, 1, 2],
+                              cluster_to_majority_class=[0, 0, 2])
+    truth = torch.tensor([0, 0, 0, 1, 2, 2])
+    logits = torch.nn.functional.one_hot(torch.tensor([0, 1, 1, 1, 2, 2]), 3).float()
+    model.forward = lambda images: logits
+    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    model.on_test_epoch_end()
+    assert model.test_scores["accuracy"] == pytest.approx(100 * 4 / 6)  # frames 1, 2 named B
+    assert model.test_scores["accuracy_majority_map"] == pytest.approx(100 * 5 / 6)  # only frame 3 (B named A)
+    without = TerrainClassifier(3, backbone="resnet18", class_names=["A", "B", "C"], cluster_to_class=[0, 1, 2])
+    without.forward = lambda images: logits
+    without.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    without.on_test_epoch_end()
+    assert "accuracy_majority_map" not in without.test_scores
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(cluster_to_majority_class=[0, 0, 2]),
+     "cluster_to_majority_class is a diagnostic beside cluster_to_class: give both"),
+    (dict(cluster_to_class=[0, 1, 2], cluster_to_majority_class=[0, 3, 2]),
+     r"cluster_to_majority_class must give each of the 3 outputs a class index into class_names, got \[0, 3, 2\]"),
+    (dict(cluster_to_class=[0, 1]), r"cluster_to_class must give each of the 3 outputs a class index"),
+])
+def test_bad_class_maps_are_refused(kwargs, message):
+    from terrain.models import TerrainClassifier
+
+    with pytest.raises(ValueError, match=message):
+        TerrainClassifier(3, backbone="resnet18", class_names=["A", "B", "C"], **kwargs)
+
+
 def test_predict_names_an_old_checkpoint_as_old(tmp_path):
     from omegaconf import OmegaConf
 

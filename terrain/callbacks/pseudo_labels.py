@@ -78,6 +78,11 @@ class PseudoLabels:
     def cluster_to_class(self) -> list[int] | None:
         return None if self.class_map is None else [int(c) for c in self.class_map.mapping_]
 
+    def cluster_to_majority_class(self) -> list[int] | None:
+        """Each cluster's majority class on the train split (many-to-one; for the diagnostic test accuracy)."""
+        majority = getattr(self.class_map, "majority_", None)
+        return None if majority is None else [int(c) for c in majority]
+
     def save(self, path: str | Path) -> None:
         """What later stages need (labels, sequences, map, metrics), as plain arrays: a resumed run reads it back
         with ``allow_pickle=False``. The features and baseline labels stay out (metrics.json has their scores)."""
@@ -89,6 +94,7 @@ class PseudoLabels:
                          audio_labels=empty if self.audio_labels is None else self.audio_labels,
                          sequence_ids=empty if self.sequence_ids is None else self.sequence_ids,
                          class_map=empty if self.class_map is None else self.class_map.mapping_,
+                         majority_map=empty if self.cluster_to_majority_class() is None else self.class_map.majority_,
                          meta=np.array(json.dumps(meta)))
 
     @classmethod
@@ -100,6 +106,8 @@ class PseudoLabels:
         if len(arrays["class_map"]):
             class_map = HungarianMap()
             class_map.mapping_ = arrays["class_map"].astype(np.int64)
+            if len(arrays.get("majority_map", ())):  # absent from files written before 2026-12-17
+                class_map.majority_ = arrays["majority_map"].astype(np.int64)
         return cls(labels=arrays["labels"].astype(np.int64),
                    audio_labels=arrays["audio_labels"] if len(arrays["audio_labels"]) else None,
                    sequence_ids=arrays["sequence_ids"] if len(arrays["sequence_ids"]) else None, features={},
@@ -173,6 +181,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
             metrics[f"nmi_{name}"] = nmi(truth, labels)
         result.class_map = HungarianMap().fit(truth, result.labels, n_classes)
         metrics["mapped_accuracy"] = 100.0 * float((result.class_map.transform(result.labels) == truth).mean())
+        # each cluster named by its own majority (many-to-one): what joined and split clusters cost the naming
+        metrics["purity"] = 100.0 * float((result.class_map.majority_[result.labels] == truth).mean())
     result.metrics = metrics
     return result
 

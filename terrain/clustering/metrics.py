@@ -29,7 +29,9 @@ class HungarianMap:
     """Cluster id -> class index, fitted on the train split's ground truth only.
 
     One-to-one by the Hungarian algorithm on the contingency table; when there are more clusters than classes, the
-    clusters left over take their majority class (so no frame is left unnamed).
+    clusters left over take their majority class (so no frame is left unnamed). ``majority_`` is the many-to-one
+    map (every cluster to its own majority class), a diagnostic only: the test accuracy under it, beside the one
+    under ``mapping_``, tells a loss from two terrains joined or one split (the names) from one of generalisation.
     """
 
     def fit(self, labels_true, labels_pred, n_classes: int | None = None) -> "HungarianMap":
@@ -41,9 +43,11 @@ class HungarianMap:
         table = np.zeros((n_clusters, n_classes), dtype=np.int64)
         np.add.at(table, (p, t), 1)
         rows, cols = linear_sum_assignment(-table)
-        mapping = table.argmax(axis=1)
+        majority = table.argmax(axis=1).astype(np.int64)
+        mapping = majority.copy()
         mapping[rows] = cols
         self.mapping_ = mapping.astype(np.int64)
+        self.majority_ = majority
         self.table_ = table
         return self
 

@@ -30,7 +30,9 @@ class TerrainClassifier(L.LightningModule):
 
     ``class_names`` (the scene's classes) and ``cluster_to_class`` (the Hungarian map fitted on the train split's
     ground truth) name each output for reports and predict, and map predictions to classes in ``test_step``;
-    without them outputs are ``cluster k``. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
+    without them outputs are ``cluster k``. ``cluster_to_majority_class`` (each cluster's majority class on the
+    train split, many-to-one) only adds the diagnostic ``test/accuracy_majority_map``: the test accuracy had
+    joined or split pseudo-label clusters not cost any names. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
     the checkpoint, so that predict prepares camera frames exactly as training did. ``augment`` applies
     :func:`augment_ground` to training batches (flips, lighting jitter and, by ``rotation``, quarter turns
     or any angle: the platform crosses a floor at any heading).
@@ -53,13 +55,17 @@ class TerrainClassifier(L.LightningModule):
                  scheduler: Callable[..., torch.optim.lr_scheduler.LRScheduler] | None = None,
                  label_key: str = "pseudo_label",
                  augment: bool = True, rotation: str = "none", class_names: Sequence[str] | None = None,
-                 cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None):
+                 cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None,
+                 cluster_to_majority_class: Sequence[int] | None = None):
         super().__init__()
-        if cluster_to_class is not None:
-            if class_names is None or len(cluster_to_class) != num_classes or \
-                    not all(0 <= c < len(class_names) for c in cluster_to_class):
-                raise ValueError(f"cluster_to_class must give each of the {num_classes} outputs a class index into "
-                                 f"class_names, got {cluster_to_class!r} for {class_names!r}")
+        for name, mapping in (("cluster_to_class", cluster_to_class),
+                              ("cluster_to_majority_class", cluster_to_majority_class)):
+            if mapping is not None and (class_names is None or len(mapping) != num_classes or
+                                        not all(0 <= c < len(class_names) for c in mapping)):
+                raise ValueError(f"{name} must give each of the {num_classes} outputs a class index into "
+                                 f"class_names, got {mapping!r} for {class_names!r}")
+        if cluster_to_majority_class is not None and cluster_to_class is None:
+            raise ValueError("cluster_to_majority_class is a diagnostic beside cluster_to_class: give both")
         if rotation not in ROTATIONS:
             raise ValueError(f"rotation must be one of {', '.join(ROTATIONS)}, got {rotation!r}")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
@@ -80,6 +86,10 @@ class TerrainClassifier(L.LightningModule):
                 "confusion": MulticlassConfusionMatrix(n),
             })
             self.test_nmi = NormalizedMutualInfoScore("arithmetic")
+            if cluster_to_majority_class is not None:
+                self.register_buffer("majority_class_of_cluster",
+                                     torch.tensor(list(cluster_to_majority_class), dtype=torch.long), persistent=False)
+                self.test_accuracy_majority_map = MulticlassAccuracy(n, average="micro")
 
     @property
     def cluster_names(self) -> list[str]:
@@ -115,6 +125,8 @@ class TerrainClassifier(L.LightningModule):
         clusters = self(batch["image"]).argmax(1)
         self.test_metrics.update(self.class_of_cluster[clusters], batch["label"])
         self.test_nmi.update(clusters, batch["label"])
+        if hasattr(self, "test_accuracy_majority_map"):
+            self.test_accuracy_majority_map.update(self.majority_class_of_cluster[clusters], batch["label"])
 
     def on_test_epoch_end(self) -> None:
         m = {k: v.cpu() for k, v in self.test_metrics.compute().items()}
@@ -130,8 +142,12 @@ class TerrainClassifier(L.LightningModule):
                           for i, name in enumerate(self.hparams.class_names)},
             "confusion": confusion.tolist(),
         }
-        for key in ("accuracy", "macro_f1", "nmi"):
-            self.log(f"test/{key}", self.test_scores[key])
+        if hasattr(self, "test_accuracy_majority_map"):
+            self.test_scores["accuracy_majority_map"] = 100.0 * float(self.test_accuracy_majority_map.compute())
+            self.test_accuracy_majority_map.reset()
+        for key in ("accuracy", "macro_f1", "nmi", "accuracy_majority_map"):
+            if key in self.test_scores:
+                self.log(f"test/{key}", self.test_scores[key])
         self.test_metrics.reset()
         self.test_nmi.reset()
 
