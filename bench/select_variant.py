@@ -87,6 +87,9 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
             model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
             features = encode_split(model, dm, "train")
             k = dm.num_classes
+            # a scene of several drives: sequences never run across a drive boundary, as in the run itself
+            ids = dm.splits["train"].recording_ids
+            drives = {"recording_ids": ids} if ids is not None and len(set(ids.tolist())) > 1 else {}
             row = []
             logged = metrics["cluster"]
             scene = per_scene.setdefault(dm.scene.name, {})
@@ -94,7 +97,7 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
                 if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
                     scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
             for name, params in candidates.items():
-                fitted = make(params, k, int(cfg.seed)).fit(features)
+                fitted = make(params, k, int(cfg.seed)).fit(features, **drives)
                 scores[name].append(nmi(dm.labels("train"), fitted.labels_))
                 scene.setdefault(name, []).append(scores[name][-1])
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
