@@ -82,8 +82,8 @@ def main() -> None:
                 rows[name][seed] = fit_and_test(cfg, result, seed)
                 print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
     print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
-          + " | mean ± sd | paired diff. mean ± sd | fit s (median) |")
-    print("|---|---|" + "---|" * (len(args.seeds) + 3))
+          + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) |")
+    print("|---|---|" + "---|" * (len(args.seeds) + 4))
     reference = next(iter(variants))
     for name, overrides in variants.items():
         acc = [rows[name][s]["accuracy"] for s in args.seeds]
@@ -93,6 +93,7 @@ def main() -> None:
         print(f"| {name} | `{' '.join(overrides) or '(run config)'}` | " + " | ".join(f"{a:.1f}" for a in acc)
               + f" | {np.mean(acc):.1f} ± {spread:.1f} | "
               + ("—" if name == reference else f"{np.mean(diff):+.1f} ± {dspread:.1f}")
+              + f" | {np.mean([rows[name][s]['accuracy_majority_map'] for s in args.seeds]):.1f}"
               + f" | {statistics.median(rows[name][s]['fit_s'] for s in args.seeds):.0f} |")
 
 

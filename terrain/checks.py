@@ -17,4 +17,16 @@ def is_int(value) -> bool:
 
 def is_finite_number(value) -> bool:
     """A finite int or float (Python or NumPy) that is not a bool."""
+    if is_int(value):
+        return True  # an int is finite; math.isfinite would overflow on one beyond a float's range
     return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def as_python_number(value):
+    """A checked NumPy scalar as the Python int or float it stands for (JSON and ``weights_only`` checkpoints
+    take only Python numbers); anything else unchanged."""
+    if is_int(value):
+        return int(value)
+    if isinstance(value, Real) and not isinstance(value, bool):
+        return float(value)
+    return value

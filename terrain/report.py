@@ -247,12 +247,13 @@ def _runs_csv(runs: list[tuple[Path, dict]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["experiment", "scene", "seed", "nmi", "n_sequences", *(f"nmi_{b}" for b in baselines),
-                "test_accuracy", "test_macro_f1", "run"])
+                "test_accuracy", "test_macro_f1", "test_accuracy_majority_map", "run"])
     for run, r in sorted(runs, key=lambda x: (x[1]["experiment"], x[1]["scene"], x[1]["seed"])):
         c, t = r["cluster"], r.get("test", {})
         w.writerow([r["experiment"], r["scene"], r["seed"], _num(c.get("nmi")),
                     "" if c.get("n_sequences") is None else int(c["n_sequences"]),
-                    *(_num(c.get(f"nmi_{b}")) for b in baselines), _num(t.get("accuracy")), _num(t.get("macro_f1")), run])
+                    *(_num(c.get(f"nmi_{b}")) for b in baselines), _num(t.get("accuracy")), _num(t.get("macro_f1")),
+                    _num(t.get("accuracy_majority_map")), run])
     return buf.getvalue()
 
 

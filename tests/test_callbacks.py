@@ -31,6 +31,13 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     assert result.cluster_to_majority_class() == hmap.majority_.tolist()
     unlabelled = cluster(feats, FeatureSwitchingClustering(2, n_sequence_components=2), {}, None, 2)
     assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics
+    # terrain 0 split in two clusters (sounds at 0 and 4), terrains 1 and 2 joined in one (both at 8): the
+    # one-to-one map must name a terrain-0 cluster after another terrain, the majority map (purity) need not
+    truth3 = np.repeat([0, 0, 1, 2], 30)
+    sound = np.repeat([0.0, 4.0, 8.0, 8.0], 30)
+    feats3 = {"audio": rng.normal(sound[:, None], 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
+    split = cluster(feats3, FeatureSwitchingClustering(3, n_sequence_components=3), {}, truth3, 3)
+    assert split.metrics["purity"] == pytest.approx(75.0) and split.metrics["mapped_accuracy"] == pytest.approx(50.0)
 
 
 def test_cluster_logs_a_consensus_with_its_agreement_and_no_single_fit_diagnostics():
@@ -126,13 +133,14 @@ def test_image_statistics_refuse_what_is_not_a_batch_of_rgb_images():
 
 
 def test_pseudo_labels_round_trip_with_both_maps_and_read_a_file_from_before_the_majority_map(tmp_path):
-    truth = np.array([0, 0, 0, 0, 1, 1])
-    labels = np.array([0, 0, 1, 1, 2, 2])  # class 0 split in two: one-to-one and majority maps differ
+    # class 0 split over clusters 0 and 1, classes 1 and 2 joined in cluster 2: the two maps differ
+    truth = np.array([0, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2])
+    labels = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 2, 2])
     result = PseudoLabels(labels=labels, audio_labels=None, sequence_ids=None, features={},
-                          class_map=HungarianMap().fit(truth, labels, 2))
+                          class_map=HungarianMap().fit(truth, labels, 3))
     result.save(tmp_path / "p.npz")
     back = PseudoLabels.load(tmp_path / "p.npz")
-    assert back.cluster_to_class() == result.cluster_to_class()
+    assert back.cluster_to_class() == result.cluster_to_class() != [0, 0, 1]
     assert back.cluster_to_majority_class() == result.cluster_to_majority_class() == [0, 0, 1]
     with np.load(tmp_path / "p.npz", allow_pickle=False) as z:  # as written before 2026-12-17
         np.savez(tmp_path / "old.npz", **{k: z[k] for k in z.files if k != "majority_map"})

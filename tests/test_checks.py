@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from terrain.checks import is_finite_number, is_int
+from terrain.checks import as_python_number, is_finite_number, is_int
 
 
 @pytest.mark.parametrize("value, expected", [
@@ -24,3 +24,14 @@ def test_is_int(value, expected):
 ])
 def test_is_finite_number(value, expected):
     assert is_finite_number(value) is expected
+
+
+def test_an_int_beyond_a_float_is_a_finite_number_not_an_overflow():
+    assert is_finite_number(10**400)
+
+
+@pytest.mark.parametrize("value, expected", [(np.int64(3), 3), (np.float32(0.5), 0.5), (2, 2), (None, None),
+                                             ("a", "a"), (True, True)])
+def test_as_python_number(value, expected):
+    out = as_python_number(value)
+    assert out == expected and type(out) is type(expected)

@@ -9,9 +9,10 @@ import pytest
 from scipy.spatial.distance import cdist
 from sklearn.base import clone
 
-from terrain.clustering import (FeatureSwitchingClustering, FrameClustering, HungarianMap, PosteriorArgmax,
-                                agglomerate, concat_distance, merge_short_sequences, nmi, sequence_bounds,
-                                sequence_ids, sequence_means, switching_distance, weighted_silhouette)
+from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, FrameClustering, HungarianMap,
+                                PosteriorArgmax, agglomerate, concat_distance, merge_short_sequences, nmi,
+                                sequence_bounds, sequence_ids, sequence_means, switching_distance,
+                                weighted_silhouette)
 
 
 def test_clustering_package_is_torch_free():
@@ -147,6 +148,10 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(n_clusters=True), "n_clusters must be a positive int or 'auto', got True"),
     (FeatureSwitchingClustering(lag_frames=False), "lag_frames must be a non-negative int or 'auto', got False"),
     (FeatureSwitchingClustering(min_cluster_share=1.0), r"min_cluster_share must be in \[0, 1\), got 1.0"),
+    (FeatureSwitchingClustering(min_cluster_share=True), r"min_cluster_share must be in \[0, 1\), got True"),
+    # the consensus checks its own share before its members fit (not after, inside the merge)
+    (ConsensusClustering(FeatureSwitchingClustering(), n_clusters=2, min_cluster_share="0.05"),
+     r"min_cluster_share must be in \[0, 1\), got '0.05'"),
     (FeatureSwitchingClustering(max_em_frames=0), "max_em_frames must be a positive int or None, got 0"),
     (FrameClustering("em", ["audio"], max_em_frames=2.5), "max_em_frames must be a positive int or None, got 2.5"),
     (FeatureSwitchingClustering(visual_keys="visual"), "visual_keys must be a non-empty list of distinct feature "

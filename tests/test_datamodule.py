@@ -122,6 +122,7 @@ def test_split_without_labels(tmp_path):
     (dict(frame_stride={"classifier": 0}), r"frame_stride must be .* got \{'classifier': 0\}"),
     (dict(frame_stride={"classifier": True}), r"frame_stride must be .* got \{'classifier': True\}"),
     (dict(val_fraction=0.7), r"val_fraction must be in \[0, 0.5\)"),
+    (dict(val_fraction=False), r"val_fraction must be in \[0, 0.5\), got False"),
     (dict(features={"n_mfccs": 26}), r"unknown feature parameters \['n_mfccs'\]"),
 ])
 def test_bad_arguments(kwargs, message):

@@ -31,6 +31,7 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path):
     metrics = json.loads((run / "metrics.json").read_text())
     # the test loop ran on both ranks and counted every test frame exactly once (no sampler padding)
     assert sum(c["support"] for c in metrics["test"]["per_class"].values()) == metrics["n_test_frames"] == 151
+    assert 0.0 <= metrics["test"]["accuracy_majority_map"] <= 100.0  # the diagnostic's metric synced, no hang
 
     from hydra.utils import instantiate
     from omegaconf import OmegaConf

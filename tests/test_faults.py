@@ -206,12 +206,22 @@ def test_fewer_sequences_than_clusters_is_warned():
     ("image_size", 0, r"data.features.image_size must be a whole number >= 1, got 0"),
     ("chunk_frames", True, r"data.features.chunk_frames must be a whole number >= 1, got True"),
     ("window_s", float("nan"), r"data.features.window_s must be a number >= 0, got nan"),
+    ("f_max", True, r"data.features.f_max=True must exceed f_min=0.0 \(or be null\)"),
     ("n_mfcc", 40, r"data.features.n_mfcc=40 exceeds n_mels=26"),
     ("window_s", 0.0, r"data.features.window_s must be > 0 seconds"),
 ])
 def test_feature_parameters_without_a_meaning_are_refused(key, value, message):
     with pytest.raises(ValueError, match=message):
         FeatureConfig(**{key: value})
+
+
+def test_numpy_feature_parameters_become_python_numbers():
+    """The cache key is JSON: a NumPy scalar from a script's own config must not fail it later."""
+    import numpy as np
+
+    cfg = FeatureConfig(n_mfcc=np.int64(20), window_s=np.float32(2.5))
+    assert type(cfg.n_mfcc) is int and type(cfg.window_s) is float and cfg.window_s == 2.5
+    assert cfg == FeatureConfig(n_mfcc=20, window_s=2.5)
 
 
 def test_predict_warns_when_frames_differ_in_size_from_training(tmp_path, caplog):
@@ -479,7 +489,10 @@ def test_a_run_killed_mid_stage_resumes_to_the_same_pseudo_labels(tmp_path, data
     again = _run([sys.executable, "-m", "terrain.train", f"resume={killed}"])
     assert again.returncode == 0, again.stderr[-3000:]
     assert "representation: finished before" in again.stderr + again.stdout
-    assert json.loads((killed / "metrics.json").read_text())["cluster"] == a["cluster"]
+    resumed = json.loads((killed / "metrics.json").read_text())
+    assert resumed["cluster"] == a["cluster"]
+    # the reloaded pseudo_labels.npz carries the majority map to the classifier's test
+    assert resumed["test"]["accuracy_majority_map"] == a["test"]["accuracy_majority_map"]
     assert_same_weights(whole, killed, "classifier")
 
 

@@ -17,7 +17,8 @@ def write_run(root: Path, num: int, experiment: str, scene: str, seed: int, nmi:
     metrics = {"experiment": experiment, "scene": scene, "seed": seed,
                "cluster": {"nmi": nmi, **{f"nmi_{k}": v for k, v in baselines.items()}}}
     if accuracy is not None:
-        metrics["test"] = {"accuracy": accuracy, "macro_f1": accuracy - 10, "per_class": {
+        metrics["test"] = {"accuracy": accuracy, "macro_f1": accuracy - 10, "accuracy_majority_map": accuracy + 5,
+                           "per_class": {
             "Tile": {"precision": 90.0, "recall": 80.0, "f1": 84.0, "support": 10}}}
     (run / "metrics.json").write_text(json.dumps(metrics))
 
@@ -41,11 +42,15 @@ def test_report_tables(tmp_path, capsys):
     assert "| method | GHC | mean |" in text and "| ours | 75.0 ± 7.1 | 75.0 |" in text  # test accuracy
     assert "| ours | 65.0 ± 7.1 | 65.0 |" in text  # macro F1
     assert (root / "test_accuracy.csv").read_text().splitlines()[1] == "ours,75.0 ± 7.1,75.0"
+    # the diagnostic many-to-one naming has its own table, never mixed into the paper's score
+    assert "### Test accuracy, each cluster named by its train-split majority" in text
+    assert (root / "test_accuracy_majority_map.csv").read_text().splitlines()[1] == "ours,80.0 ± 7.1,80.0"
     assert "## Runs that did not finish (run.json not done)" in text and str(root / "3") in text
     assert (root / "nmi.csv").read_text().splitlines()[0] == "method,SH,GHC,total,paper total"
     rows = (root / "runs.csv").read_text().splitlines()
-    assert rows[0] == "experiment,scene,seed,nmi,n_sequences,nmi_audio_em,test_accuracy,test_macro_f1,run"
-    assert rows[1] == f"ours,GHC,0,60.00,,50.00,70.00,60.00,{root / '0'}" and len(rows) == 4
+    assert rows[0] == ("experiment,scene,seed,nmi,n_sequences,nmi_audio_em,test_accuracy,test_macro_f1,"
+                       "test_accuracy_majority_map,run")
+    assert rows[1] == f"ours,GHC,0,60.00,,50.00,70.00,60.00,75.00,{root / '0'}" and len(rows) == 4
 
 
 def test_report_on_empty_dir(tmp_path):

@@ -47,6 +47,8 @@ def test_bad_arguments():
         VaDE(n_clusters="auto")
     with pytest.raises(ValueError, match="VaDE needs a fixed cluster count .* got n_clusters=True"):
         VaDE(n_clusters=True)
+    # a NumPy count is taken, as a Python int: a weights_only checkpoint load refuses NumPy scalars
+    assert type(VaDE(n_clusters=np.int64(3)).hparams.n_clusters) is int
 
 
 def test_mixture_is_initialised_from_a_seeded_gmm_on_the_pretrained_encoder(data_dir, tiny_scene):

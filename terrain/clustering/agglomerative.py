@@ -10,7 +10,7 @@ from scipy.cluster.hierarchy import linkage as linkage_tree
 from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
 
-from terrain.checks import is_int
+from terrain.checks import is_finite_number, is_int
 
 LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
 
@@ -63,7 +63,7 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
         raise ValueError(f"linkage must be one of {LINKAGES}, got {linkage!r}")
     n = len(D)
     weights = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
-    if not 0.0 <= min_cluster_share < 1.0:
+    if not is_finite_number(min_cluster_share) or not 0.0 <= min_cluster_share < 1.0:
         raise ValueError(f"min_cluster_share must be in [0, 1), got {min_cluster_share!r}")
     if n == 1:
         return np.zeros(1, dtype=np.int64)

@@ -21,6 +21,7 @@ from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClusterMixin, clone
 from threadpoolctl import threadpool_limits
 
+from terrain.checks import is_finite_number
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.metrics import nmi
@@ -103,6 +104,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"components_per_cluster must be a non-empty list of positive ints, got {per!r}")
         check_positive_int(self.n_seeds, "n_seeds")
         check_positive_int(self.max_segments, "max_segments")
+        if not is_finite_number(self.min_cluster_share) or not 0.0 <= self.min_cluster_share < 1.0:  # before any fit
+            raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
         if len(per) * self.n_seeds < 2:
             raise ValueError(f"a consensus needs at least 2 members, got {len(per)} component count(s) x "
                              f"{self.n_seeds} seed(s)")

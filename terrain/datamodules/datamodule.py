@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from terrain.checks import is_int
+from terrain.checks import is_finite_number, is_int
 from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached,
                                           join_recordings, read_cached, recording_features)
 from terrain.datamodules.preprocessing import ImagePreprocessing
@@ -116,7 +116,7 @@ class TerrainDataModule(L.LightningDataModule):
         strides = list(frame_stride.values()) if isinstance(frame_stride, Mapping) else [frame_stride]
         if not strides or not all(is_int(v) and v >= 1 for v in strides):
             raise ValueError(f"frame_stride must be an int >= 1 or a mapping stage -> int >= 1, got {frame_stride}")
-        if not 0.0 <= val_fraction < 0.5:
+        if not is_finite_number(val_fraction) or not 0.0 <= val_fraction < 0.5:
             raise ValueError(f"val_fraction must be in [0, 0.5), got {val_fraction}")
         known = {f.name for f in fields(FeatureConfig)}
         unknown = set(features or {}) - known
@@ -192,7 +192,7 @@ class TerrainDataModule(L.LightningDataModule):
             return int(self.frame_stride)
         if stage not in self.frame_stride:
             raise ValueError(f"data.frame_stride has no entry for stage {stage!r} (it has {sorted(self.frame_stride)})")
-        return self.frame_stride[stage]
+        return int(self.frame_stride[stage])
 
     def fit_indices(self, stage: str) -> np.ndarray:
         """Train frames that ``stage`` fits on: all but the validation block, every ``stride(stage)``-th."""

@@ -27,7 +27,7 @@ import math
 import re
 import shutil
 import tempfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Iterable
 
@@ -36,7 +36,7 @@ import torch
 import torchaudio
 from tqdm.auto import tqdm
 
-from terrain.checks import is_finite_number, is_int
+from terrain.checks import as_python_number, is_finite_number, is_int
 from terrain.datamodules.preprocessing import crop_resize
 from terrain.datamodules.scene import (
     SceneFormatError,
@@ -100,8 +100,10 @@ class FeatureConfig:
                 raise ValueError(f"data.features.{name} must be a number >= 0, got {value!r}")
         if self.window_s <= 0:
             raise ValueError(f"data.features.window_s must be > 0 seconds, got {self.window_s!r}")
-        if self.f_max is not None and not self.f_max > self.f_min:
+        if self.f_max is not None and (not is_finite_number(self.f_max) or not self.f_max > self.f_min):
             raise ValueError(f"data.features.f_max={self.f_max!r} must exceed f_min={self.f_min!r} (or be null)")
+        for f in fields(self):  # NumPy scalars as Python numbers: the cache key is JSON
+            object.__setattr__(self, f.name, as_python_number(getattr(self, f.name)))
 
 
 def check_audio_rate(path: Path, rate: int, cfg: FeatureConfig) -> None:

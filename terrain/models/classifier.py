@@ -44,8 +44,9 @@ class TerrainClassifier(L.LightningModule):
     0.85 and 0.95).
 
     The test (the paper's Table III) is ``trainer.test``: torchmetrics accumulate over the test split (synced
-    across DDP ranks), ``test/accuracy``, ``test/macro_f1`` and ``test/nmi`` are logged, and ``test_scores``
-    holds those plus per-class precision / recall / F1 / support and the confusion matrix, all in percent.
+    across DDP ranks), ``test/accuracy``, ``test/macro_f1``, ``test/nmi`` (and ``test/accuracy_majority_map``
+    where that map was given) are logged, and ``test_scores`` holds those plus per-class precision / recall / F1 /
+    support and the confusion matrix, all in percent.
     """
 
     stage = "classifier"  # which data.frame_stride entry the DataModule uses while this module is fitted

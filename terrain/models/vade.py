@@ -66,6 +66,8 @@ class VaDE(RepresentationModule):
             raise ValueError(f"modalities must be a non-empty subset of {sorted(MODALITY_KEYS)}, got {list(modalities)}")
         if not is_int(kl_warmup_epochs) or kl_warmup_epochs < 0:
             raise ValueError(f"kl_warmup_epochs must be a whole number >= 0, got {kl_warmup_epochs!r}")
+        # Python ints in the hyperparameters: a weights_only checkpoint load refuses NumPy scalars
+        n_clusters, kl_warmup_epochs = int(n_clusters), int(kl_warmup_epochs)
         builders = {"audio": lambda: audio_vae_net(**(audio or {})), "visual": lambda: visual_vae_net(**(visual or {}))}
         super().__init__({m: builders[m]() for m in modalities}, optimizer)
         self.save_hyperparameters(ignore=["optimizer"])
