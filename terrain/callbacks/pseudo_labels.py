@@ -94,7 +94,7 @@ class PseudoLabels:
                          audio_labels=empty if self.audio_labels is None else self.audio_labels,
                          sequence_ids=empty if self.sequence_ids is None else self.sequence_ids,
                          class_map=empty if self.class_map is None else self.class_map.mapping_,
-                         majority_map=empty if self.cluster_to_majority_class() is None else self.class_map.majority_,
+                         majority_map=getattr(self.class_map, "majority_", empty),
                          meta=np.array(json.dumps(meta)))
 
     @classmethod

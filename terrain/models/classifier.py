@@ -32,8 +32,8 @@ class TerrainClassifier(L.LightningModule):
     ground truth) name each output for reports and predict, and map predictions to classes in ``test_step``;
     without them outputs are ``cluster k``. ``cluster_to_majority_class`` (each cluster's majority class on the
     train split, many-to-one) only adds the diagnostic ``test/accuracy_majority_map``: the test accuracy had
-    joined or split pseudo-label clusters not cost any names. ``preprocessing`` (:class:`ImagePreprocessing` as a dict) travels in
-    the checkpoint, so that predict prepares camera frames exactly as training did. ``augment`` applies
+    joined or split pseudo-label clusters not cost any names. ``preprocessing`` (:class:`ImagePreprocessing` as a
+    dict) travels in the checkpoint, so that predict prepares camera frames exactly as training did. ``augment`` applies
     :func:`augment_ground` to training batches (flips, lighting jitter and, by ``rotation``, quarter turns
     or any angle: the platform crosses a floor at any heading).
 
