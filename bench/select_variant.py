@@ -18,6 +18,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from terrain.callbacks import encode_split
+from terrain.callbacks.pseudo_labels import drive_kwargs
 from terrain.clustering import ConsensusClustering, FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
 from terrain.models import AudioVisualVAE
 from terrain.report import _fmt as mean_sd
@@ -87,9 +88,7 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
             model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
             features = encode_split(model, dm, "train")
             k = dm.num_classes
-            # a scene of several drives: sequences never run across a drive boundary, as in the run itself
-            ids = dm.splits["train"].recording_ids
-            drives = {"recording_ids": ids} if ids is not None and len(set(ids.tolist())) > 1 else {}
+            drives = drive_kwargs(dm.splits["train"].recording_ids)  # as the run itself fits
             row = []
             logged = metrics["cluster"]
             scene = per_scene.setdefault(dm.scene.name, {})

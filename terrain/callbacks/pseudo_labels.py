@@ -115,6 +115,13 @@ class PseudoLabels:
                    class_map=class_map, seconds=float(meta["seconds"]))
 
 
+def drive_kwargs(recording_ids: np.ndarray | None) -> dict:
+    """The fit keyword for a split of several drives (sequences never run across a drive boundary); none for one
+    drive, so that a clusterer written for one recording keeps its fit(X, y=None)."""
+    several = recording_ids is not None and len(np.unique(recording_ids)) > 1
+    return {"recording_ids": recording_ids} if several else {}
+
+
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
             n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None,
             n_jobs: int | None = None) -> PseudoLabels:
@@ -135,8 +142,7 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
              type(clusterer).__name__)
     start = time.perf_counter()
-    # drives only when there are several: a clusterer written for one recording keeps its fit(X, y=None)
-    drives = {"recording_ids": recording_ids} if recording_ids is not None and len(np.unique(recording_ids)) > 1 else {}
+    drives = drive_kwargs(recording_ids)
     model = for_scene(clusterer, n_classes).fit(features, **drives)
     log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
              f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
