@@ -185,6 +185,35 @@ def test_synthetic_scene_records_its_lag_ceiling(tiny_scene):
     wheel = [route.segments[s].cls for s in route.frame_wheel_segment]
     assert meta["lag_ceiling_nmi"]["test"] == pytest.approx(nmi(camera, wheel))
     assert meta["lag_ceiling_nmi"]["test"] < 90  # the wheel is behind the camera: a real cap
+    assert meta["camera_lag_frames"]["test"] == route.camera_lag_frames()
+    from terrain.datamodules.scene import read_scene_info
+    assert read_scene_info(tiny_scene).camera_lag_frames == meta["camera_lag_frames"]
+
+
+def test_true_lag_of_a_route_is_the_lead_over_the_speed():
+    """At a constant speed the wheel reaches the floor seen at the image centre lead / speed later."""
+    from terrain.synthetic.library import CLASS_LIBRARY
+    from terrain.synthetic.route import CAMERA_LEAD_M, FPS, make_route
+
+    route = make_route(np.random.default_rng(0), [CLASS_LIBRARY["Tile"], CLASS_LIBRARY["Carpet"]], 300, (3.0, 3.0),
+                       speed=0.8)
+    assert abs(route.camera_lag_frames() - CAMERA_LEAD_M / 0.8 * FPS) <= 1
+    with pytest.raises(ValueError, match=r"the route \(0.00 m\) is shorter than the camera lead"):
+        make_route(np.random.default_rng(0), [CLASS_LIBRARY["Tile"], CLASS_LIBRARY["Carpet"]], 30, (3.0, 3.0),
+                   speed=0.0).camera_lag_frames()
+
+
+def test_cluster_logs_the_lag_error_against_the_true_lag():
+    """With the scene's true lag given, a run logs it and how far the applied lag is from it."""
+    from terrain.clustering import FrameClustering
+
+    truth, feats = _scene_latents(lag=10)
+    metrics = cluster(feats, FeatureSwitchingClustering(3, scale="median", lag_frames=7), {}, truth, 3,
+                      true_lag_frames=10).metrics
+    assert metrics["true_lag_frames"] == 10 and metrics["lag_error_frames"] == -3
+    frames = cluster(feats, FrameClustering("kmeans", ["audio"], 3), {}, truth, 3, true_lag_frames=10).metrics
+    assert frames["true_lag_frames"] == 10 and "lag_error_frames" not in frames  # it applies no lag
+    assert "true_lag_frames" not in cluster(feats, FeatureSwitchingClustering(3), {}, truth, 3).metrics
 
 
 def test_paper_nuisance_is_calmer_than_hard():

@@ -124,7 +124,7 @@ def drive_kwargs(recording_ids: np.ndarray | None) -> dict:
 
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
             n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None,
-            n_jobs: int | None = None) -> PseudoLabels:
+            n_jobs: int | None = None, true_lag_frames: int | None = None) -> PseudoLabels:
     """Fit the clusterer (and the baselines that have their feature keys) and score everything against ``truth``.
 
     ``n_jobs``: the baselines are fitted that many at a time, in threads under one BLAS thread each (joblib's
@@ -136,7 +136,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, how much a consensus's members agree (``consensus_agreement``), and for synthetic
-    scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``, from scene.yaml).
+    scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
+    (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
     """
     n_frames = len(next(iter(features.values())))
     log.info("clustering %d frames (%s) with %s", n_frames, ", ".join(f"{k} {v.shape[1]}-d" for k, v in features.items()),
@@ -171,6 +172,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
             metrics[key] = float(getattr(model, attr))
     if lag_ceiling_nmi is not None:
         metrics["lag_ceiling_nmi"] = float(lag_ceiling_nmi)
+    if true_lag_frames is not None:
+        metrics["true_lag_frames"] = float(true_lag_frames)
+        if "lag_frames" in metrics:
+            metrics["lag_error_frames"] = metrics["lag_frames"] - true_lag_frames
     if truth is not None:
         metrics["nmi"] = nmi(truth, result.labels)
         if result.audio_labels is not None:
@@ -236,7 +241,7 @@ class PseudoLabelCallback(L.Callback):
             ceiling = (dm.scene.lag_ceiling_nmi or {}).get("train")
             result = cluster(encode_split(pl_module, dm, "train"), self.clusterer, self.baselines if final else {},
                              dm.labels("train"), dm.num_classes, ceiling, dm.splits["train"].recording_ids,
-                             self.n_jobs)
+                             self.n_jobs, (dm.scene.camera_lag_frames or {}).get("train"))
             result.seconds = time.perf_counter() - start
         result = trainer.strategy.broadcast(result, src=0)
         if trainer.logger is not None:

@@ -24,7 +24,7 @@ import numpy as np
 import soundfile as sf
 import yaml
 
-from terrain.checks import is_finite_number
+from terrain.checks import is_finite_number, is_int
 
 SPLITS = ("train", "test")
 VIDEO_NAMES = ("video.mp4", "video.avi", "video.mkv", "video.mov")
@@ -43,6 +43,7 @@ class SceneInfo:
     classes: tuple[str, ...]
     root: Path
     lag_ceiling_nmi: dict | None = None  # synthetic scenes: per split, the cap of a lag-blind audio-led labelling
+    camera_lag_frames: dict | None = None  # synthetic scenes: per split, the true camera -> wheel lag (a diagnostic)
 
     def split_dir(self, split: str) -> Path:
         return self.root / split
@@ -79,8 +80,13 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
         raise SceneFormatError(f"{path}: 'classes' lists a name twice: {classes}")
     synthetic = meta.get("synthetic") if isinstance(meta.get("synthetic"), dict) else {}
     ceiling = synthetic.get("lag_ceiling_nmi")
+    lag = synthetic.get("camera_lag_frames")
+    if lag is not None and not (isinstance(lag, dict) and all(is_int(v) and v >= 0 for v in lag.values())):
+        raise SceneFormatError(f"{path}: 'synthetic.camera_lag_frames' must map splits to non-negative whole "
+                               f"frame counts, got {lag!r}")
     return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir,
-                     lag_ceiling_nmi=dict(ceiling) if isinstance(ceiling, dict) else None)
+                     lag_ceiling_nmi=dict(ceiling) if isinstance(ceiling, dict) else None,
+                     camera_lag_frames={str(k): int(v) for k, v in lag.items()} if lag is not None else None)
 
 
 # ------------------------------------------------------------------------------------------------ recordings

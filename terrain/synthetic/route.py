@@ -19,6 +19,7 @@ AUDIO_RATE = 44100
 FRAME_W, FRAME_H = 192, 144
 M_PER_PX = 0.005  # ground sampling: the view is 0.96 m wide and 0.72 m deep
 CAMERA_NEAR_M = 0.35  # the bottom image row lies this far ahead of the wheel
+CAMERA_LEAD_M = CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2  # the image centre (what the labels name) ahead of the wheel
 
 
 @dataclass
@@ -48,6 +49,16 @@ class Route:
     def frame_wheel_segment(self) -> np.ndarray:
         """Segment under the wheel at each frame (what the microphone hears; the camera sees further ahead)."""
         return self.segment_at(self.frame_wheel_m)
+
+    def camera_lag_frames(self) -> int:
+        """The true camera -> wheel lag: the median over frames of how many frames later the wheel reaches the
+        floor seen at the image centre (frames whose floor the wheel reaches only after the route ends are left
+        out; a stop lengthens the lag of the frames before it, hence the median)."""
+        reached = np.searchsorted(self.frame_wheel_m, self.frame_wheel_m + CAMERA_LEAD_M)
+        lags = (reached - np.arange(len(reached)))[reached < len(reached)]
+        if not len(lags):
+            raise ValueError(f"the route ({self.frame_wheel_m[-1]:.2f} m) is shorter than the camera lead")
+        return int(np.median(lags))
 
 
 def _speed_profile(rng: np.random.Generator, duration_s: float, rate: float, nz: Nuisance) -> np.ndarray:

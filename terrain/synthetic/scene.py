@@ -15,7 +15,7 @@ from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
 from terrain.synthetic.nuisance import NUISANCES, Nuisance
 from terrain.synthetic.nuisance import nuisance as get_nuisance
 from terrain.synthetic.looks import render_frames
-from terrain.synthetic.route import AUDIO_RATE, CAMERA_NEAR_M, FPS, FRAME_H, M_PER_PX, make_route
+from terrain.synthetic.route import AUDIO_RATE, CAMERA_LEAD_M, FPS, make_route
 from terrain.synthetic.sounds import synthesize_audio
 from terrain.log import RankedLogger
 
@@ -52,9 +52,10 @@ def simulate_split(class_names: tuple[str, ...], n_frames: int, segment_m: tuple
 
 def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float],
                    seed: int, scene_name: str, split: str, as_frames_folder: bool = False,
-                   nz: Nuisance = NUISANCES["hard"]) -> float:
-    """Write one split; returns its lag ceiling: the NMI (x100) of the terrain under the wheel against the
-    camera's labels, i.e. the best any labelling that follows the microphone without lag compensation can score."""
+                   nz: Nuisance = NUISANCES["hard"]) -> tuple[float, int]:
+    """Write one split; returns its lag ceiling, the NMI (x100) of the terrain under the wheel against the
+    camera's labels (the best any labelling that follows the microphone without lag compensation can score), and
+    its true camera -> wheel lag in frames (Route.camera_lag_frames)."""
     route, audio, rendered = simulate_split(class_names, n_frames, segment_m, seed, scene_name, split, nz=nz)
     labels: list[str] = []
 
@@ -67,7 +68,7 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
     # labels fill while the frames are written; write_split reads them afterwards
     write_split(split_dir, frames(), audio, AUDIO_RATE, FPS, labels=labels, as_frames_folder=as_frames_folder)
     under_wheel = [route.segments[s].cls for s in route.frame_wheel_segment]
-    return nmi([class_names.index(c) for c in labels], under_wheel)
+    return nmi([class_names.index(c) for c in labels], under_wheel), route.camera_lag_frames()
 
 
 def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed: int = 0,
@@ -95,12 +96,13 @@ def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed
     segment_m = nz.segment_m or SIZES[size]["segment_m"]
     log.info("generating synthetic scene %s (%s, %s nuisance, seed %d) in %s", name, size, nuisance, seed, scene_dir)
     with atomic_directory(scene_dir) as tmp:
-        ceilings = {split: generate_split(tmp / split, tuple(classes), counts[split], segment_m, seed, name, split,
-                                          as_frames_folder, nz) for split in SPLITS}
+        written = {split: generate_split(tmp / split, tuple(classes), counts[split], segment_m, seed, name, split,
+                                         as_frames_folder, nz) for split in SPLITS}
         write_scene_info(tmp, name, FPS, classes, extra={
             "synthetic": {"generator_version": GENERATOR_VERSION, "size": size, "seed": seed, "frames": counts,
                           "nuisance": nuisance, "audio_rate": AUDIO_RATE,
-                          "camera_lead_m": CAMERA_NEAR_M + FRAME_H * M_PER_PX / 2,
-                          "labels": "terrain at the image centre", "lag_ceiling_nmi": ceilings},
+                          "camera_lead_m": CAMERA_LEAD_M, "labels": "terrain at the image centre",
+                          "lag_ceiling_nmi": {split: w[0] for split, w in written.items()},
+                          "camera_lag_frames": {split: w[1] for split, w in written.items()}},
         })
     return scene_dir
