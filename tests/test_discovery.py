@@ -190,6 +190,26 @@ def test_synthetic_scene_records_its_lag_ceiling(tiny_scene):
     assert read_scene_info(tiny_scene).camera_lag_frames == meta["camera_lag_frames"]
 
 
+def test_true_lag_of_a_scene_without_the_field_comes_from_its_route(tiny_scene, tmp_path):
+    """Scenes written before scene.yaml recorded camera_lag_frames get it from their route, simulated again."""
+    import shutil
+    from terrain.synthetic import true_camera_lag_frames
+
+    old = tmp_path / "old"
+    shutil.copytree(tiny_scene, old)
+    meta = yaml.safe_load((old / "scene.yaml").read_text())
+    recorded = meta["synthetic"].pop("camera_lag_frames")
+    (old / "scene.yaml").write_text(yaml.safe_dump(meta))
+    assert {s: true_camera_lag_frames(old, s) for s in ("train", "test")} == recorded
+    meta["synthetic"]["generator_version"] = 0
+    (old / "scene.yaml").write_text(yaml.safe_dump(meta))
+    with pytest.raises(ValueError, match=r"old/scene.yaml: written by generator version 0, this is version 1"):
+        true_camera_lag_frames(old, "train")
+    del meta["synthetic"]
+    (old / "scene.yaml").write_text(yaml.safe_dump(meta))
+    assert true_camera_lag_frames(old, "train") is None  # a recorded scene: no true lag
+
+
 def test_true_lag_of_a_route_is_the_lead_over_the_speed():
     """At a constant speed the wheel reaches the floor seen at the image centre lead / speed later."""
     from terrain.synthetic.library import CLASS_LIBRARY

@@ -6,9 +6,10 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import yaml
 from tqdm.auto import tqdm
 
-from terrain.datamodules.scene import SPLITS, write_scene_info, write_split
+from terrain.datamodules.scene import SPLITS, read_scene_info, write_scene_info, write_split
 from terrain.io import atomic_directory
 from terrain.clustering.metrics import nmi
 from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
@@ -38,11 +39,15 @@ def synthetic_scene_dir(data_dir: str | Path, name: str, size: str = "default", 
     return Path(data_dir) / "synthetic" / f"{name}_{size}{tag}_seed{seed}"
 
 
+def _split_seed(seed: int, scene_name: str, split: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, zlib.crc32(scene_name.encode()), SPLITS.index(split), GENERATOR_VERSION])
+
+
 def simulate_split(class_names: tuple[str, ...], n_frames: int, segment_m: tuple[float, float], seed: int,
                    scene_name: str, split: str, layout: list[dict] | None = None, speed: float | None = None,
                    nz: Nuisance = NUISANCES["hard"]):
     """(route, audio, iterator of (frame, segment at the image centre)) for one split, all from one seed."""
-    ss = np.random.SeedSequence([seed, zlib.crc32(scene_name.encode()), SPLITS.index(split), GENERATOR_VERSION])
+    ss = _split_seed(seed, scene_name, split)
     rng = np.random.default_rng(ss)
     classes = [CLASS_LIBRARY[c] for c in class_names]
     route = make_route(rng, classes, n_frames, segment_m, layout, speed, nz)
@@ -106,3 +111,23 @@ def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed
                           "camera_lag_frames": {split: w[1] for split, w in written.items()}},
         })
     return scene_dir
+
+
+def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
+    """The true camera -> wheel lag of a synthetic split (scene.yaml's ``camera_lag_frames``); for a scene written
+    before that field, from its route, simulated again from scene.yaml's generator settings (no frames or audio are
+    made). None for a recorded scene."""
+    info = read_scene_info(scene_dir)
+    if info.camera_lag_frames is not None:
+        return info.camera_lag_frames.get(split)
+    meta = (yaml.safe_load((Path(scene_dir) / "scene.yaml").read_text(encoding="utf-8")) or {}).get("synthetic")
+    if not isinstance(meta, dict):
+        return None
+    if meta.get("generator_version") != GENERATOR_VERSION:
+        raise ValueError(f"{Path(scene_dir) / 'scene.yaml'}: written by generator version "
+                         f"{meta.get('generator_version')!r}, this is version {GENERATOR_VERSION}")
+    nz = get_nuisance(meta["nuisance"])
+    route = make_route(np.random.default_rng(_split_seed(meta["seed"], info.name, split)),
+                       [CLASS_LIBRARY[c] for c in info.classes], meta["frames"][split],
+                       nz.segment_m or SIZES[meta["size"]]["segment_m"], nz=nz)
+    return route.camera_lag_frames()

@@ -1,0 +1,101 @@
+"""How far the camera-wheel lag estimate is from the true lag, and what the lag is worth, on finished runs' latents.
+
+    .venv/bin/python bench/lag_diagnose.py <run or multirun dir> [...] [--clusterer conf/clustering/ours_plus.yaml]
+
+For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
+metrics.json), encodes the train split and fits the clusterer (default: the shipped ``ours_plus``, whose members
+estimate the lag, ``lag_frames: auto``) three times: as configured, with the lag fixed at 0 and, on synthetic
+scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, the
+estimator's gain and curve maximum, the true lag, and the NMI of each fit. The difference between the estimate's
+NMI and the true lag's says whether the estimator or the rest of the method is what loses.
+
+Ground truth (the labels, the route) is used only to score; it is a development tool for issue 8 (use
+development scene seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import warnings
+from pathlib import Path
+
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+import terrain  # noqa: F401  (registers the configs' resolvers)
+from terrain.callbacks import encode_split
+from terrain.callbacks.pseudo_labels import drive_kwargs, for_scene
+from terrain.clustering import nmi
+from terrain.models import AudioVisualVAE
+from terrain.synthetic import true_camera_lag_frames
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def clusterer_from(path: Path, seed: int):
+    """The clusterer of a conf/clustering file, with the run's seed and one thread."""
+    cfg = OmegaConf.create({"seed": seed, "threads": 1, "clustering": OmegaConf.load(path)})
+    return instantiate(cfg.clustering)
+
+
+def with_lag(clusterer, lag: int):
+    """The same clusterer with the lag fixed (a consensus: in its member estimator)."""
+    params = clusterer.get_params(deep=False)
+    if "estimator" in params:
+        return clusterer.set_params(estimator=params["estimator"].set_params(lag_frames=lag))
+    return clusterer.set_params(lag_frames=lag)
+
+
+def main(roots: list[str], clusterer_path: Path) -> None:
+    errors, rows = [], []
+    print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for root in roots:
+        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
+            run = ckpt.parent.parent
+            cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])
+            dm = instantiate(cfg.data, progress=False)
+            dm.setup()
+            model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
+            features = encode_split(model, dm, "train")
+            truth, k = dm.labels("train"), dm.num_classes
+            drives = drive_kwargs(dm.splits["train"].recording_ids)
+            true_lag = true_camera_lag_frames(dm.scene.root, "train")
+
+            def fit(lag):
+                clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
+                if lag is not None:
+                    clusterer = with_lag(clusterer, lag)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the search-bound warning: its estimate is printed
+                    return clusterer.fit(features, **drives)
+
+            estimated = fit(None)
+            estimate = int(estimated.lag_frames_)
+            scores = [nmi(truth, fit(0).labels_), nmi(truth, estimated.labels_)]
+            if true_lag is not None:
+                scores.append(nmi(truth, fit(true_lag).labels_))
+                errors.append(estimate - true_lag)
+            rows.append(scores)
+            error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
+            print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
+                  f"| {estimate} | {error} | {estimated.lag_gain_:.1f} | "
+                  + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |"), flush=True)
+    if errors:
+        print(f"\nlag error over {len(errors)} synthetic runs: mean absolute {statistics.fmean(map(abs, errors)):.1f} "
+              f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}")
+    synthetic = [r for r in rows if len(r) == 3]
+    if synthetic:
+        print(f"mean NMI over the {len(synthetic)} synthetic runs: "
+              + ", ".join(f"{name} {statistics.fmean(r[i] for r in synthetic):.1f}"
+                          for i, name in enumerate(("at 0", "at the estimate", "at the true lag"))))
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    ap.add_argument("--clusterer", type=Path, default=ROOT / "conf" / "clustering" / "ours_plus.yaml",
+                    help="a conf/clustering file whose clusterer has lag_frames (or a consensus of such)")
+    args = ap.parse_args()
+    main(args.roots, args.clusterer)
