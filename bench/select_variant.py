@@ -59,6 +59,10 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats"] = {**_MEMBER, "visual_keys"
 # the statistics) and applied
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"] = {**CANDIDATES["consensus x4,6,8 joint share0.05 stats"],
                                                             "lag_frames": "auto"}
+# ... where a modality with under 0.6x the other's cluster structure (terrain.clustering.structure) does not decide
+# eq. 3 (the shipped ours_plus since it was chosen here)
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"], "deciders": "auto", "min_structure_ratio": 0.6}
 
 
 def make(params: dict, k: int, seed: int):
@@ -101,8 +105,11 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
                 scene.setdefault(name, []).append(scores[name][-1])
                 ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
                 lags = sorted({m.lag_frames_ for m in getattr(fitted, "members_", [fitted])})  # a consensus: its members'
+                structure = getattr(fitted, "structure_", {})
+                decided = (f", structure a {structure['audio']:.2f} v {structure['visual']:.2f}: "
+                           f"{fitted.deciders_}" if params.get("deciders") == "auto" else "")
                 row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
-                           f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''})")
+                           f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided})")
             print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
                   flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")

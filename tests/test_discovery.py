@@ -360,3 +360,58 @@ def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
     visual = FrameClustering("em", ["visual"], 3, random_state=seed).fit(X)
     assert nmi(truth, plus.labels_) >= nmi(truth, visual.labels_) - 5
     assert nmi(truth, ours.labels_) < nmi(truth, visual.labels_) - 25
+
+
+def test_a_modality_without_cluster_structure_does_not_decide_eq3():
+    """deciders="auto": noise audio (no groups in its frames) is kept out of eq. 3's minimum, so vision alone
+    merges, exactly as with deciders="visual"; where both modalities have structure both decide. Catches a gate
+    that never closes, one that closes on a modality with structure, and a minimum that still reads the gated
+    distance (visual_share_ would then be below 1)."""
+    from terrain.clustering.structure import cluster_structure
+
+    _, _, zv, za = _pure_noise_audio_scene(0)
+    X = {"audio": za, "visual": zv}
+    auto = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto").fit(X)
+    assert auto.deciders_ == "visual" and auto.visual_share_ == 1.0
+    assert auto.structure_ == {"audio": cluster_structure(za, 3), "visual": cluster_structure(zv, 3)}
+    fixed = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="visual").fit(X)
+    np.testing.assert_array_equal(auto.labels_, fixed.labels_)
+    both = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3).fit(X)
+    assert both.deciders_ == "both" and both.visual_share_ < 1.0 and np.isnan(both.structure_["audio"])
+    _, feats = _scene_latents()  # both modalities separate the terrains
+    assert FeatureSwitchingClustering(3, scale="median", deciders="auto").fit(feats).deciders_ == "both"
+    audio_only = FeatureSwitchingClustering(3, scale="median", deciders="audio").fit(feats)
+    assert audio_only.visual_share_ == 0.0
+
+
+def test_consensus_members_share_the_first_members_deciders():
+    from terrain.clustering import ConsensusClustering
+
+    _, truth, zv, za = _pure_noise_audio_scene(1)
+    consensus = ConsensusClustering(FeatureSwitchingClustering(scale="median", deciders="auto"), 3,
+                                    components_per_cluster=[1, 2], n_seeds=2, min_cluster_share=0.0)
+    consensus.fit({"audio": za, "visual": zv})
+    assert consensus.deciders_ == "visual" and {m.deciders_ for m in consensus.members_} == {"visual"}
+    assert [m.deciders for m in consensus.members_[1:]] == ["visual"] * 3  # applied, not measured again
+    assert cluster({"audio": za, "visual": zv}, consensus, {}, truth, 3).metrics["structure_audio"] == \
+        consensus.structure_["audio"]
+
+
+@pytest.mark.parametrize("params, message", [
+    ({"deciders": "vision"}, r"deciders must be one of \('both', 'audio', 'visual', 'auto'\), got 'vision'"),
+    ({"deciders": "visual", "switching": False}, r"deciders='visual' needs switching=True"),
+    ({"min_structure_ratio": 1.5}, r"min_structure_ratio must be in \[0, 1\], got 1.5"),
+    ({"min_structure_ratio": True}, r"min_structure_ratio must be in \[0, 1\], got True"),
+])
+def test_bad_deciders_settings_are_refused_before_any_fit(params, message):
+    _, feats = _scene_latents()
+    with pytest.raises(ValueError, match=message):
+        FeatureSwitchingClustering(3, **params).fit(feats)
+
+
+def test_cluster_structure_refuses_too_few_rows():
+    from terrain.clustering.structure import cluster_structure
+
+    with pytest.raises(ValueError, match=r"cluster_structure needs more than n_clusters=3 rows, got 3"):
+        cluster_structure(np.zeros((3, 2)), 3)
+    assert cluster_structure(np.ones((20, 2)), 3) == 0.0  # every row alike: no groups

@@ -4,7 +4,8 @@
 # consensus"). Each member: the audio shifted by the camera-wheel lag estimated from the data, sequences proposed
 # by both latents (a weak audio channel cannot cut them alone), median scaling, the frames' colour and texture
 # statistics beside z_visual on eq. 3's visual side, no cluster below 5 % of the frames (an outlier stretch
-# cannot take one). One fit swings by 20+ NMI between those settings; the consensus keeps what they agree on.
+# cannot take one), and a modality without cluster structure kept from deciding eq. 3. One fit swings by 20+ NMI
+# between those settings; the consensus keeps what they agree on.
 # n_clusters: null = the scene's class count.
 _target_: terrain.clustering.ConsensusClustering
 n_clusters: null
@@ -24,6 +25,11 @@ estimator:
   min_cluster_share: 0.05
   visual_keys: [visual, image_stats]
   lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
+  # A modality whose frames have under 0.6x the other's cluster structure (silhouette of K-means, no labels) does
+  # not decide eq. 3: a vibration channel without terrain structure cannot join sequences at random (measured
+  # once, by the first member; docs/RESULTS.md, "A modality without cluster structure does not decide eq. 3").
+  deciders: auto
+  min_structure_ratio: 0.6
   # Time bounds at scale (each member is one vote of nine; docs/BENCHMARKS.md, clustering): EM fitted on at
   # most ~6,000 frames, at most 1,000 sequences in eq. 3's matrix. Neither binds on the scenes of RESULTS.md
   # (2,700-5,400 frames, 37-80 sequences per member).

@@ -135,7 +135,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
-    applied camera-wheel lag, how much a consensus's members agree (``consensus_agreement``), and for synthetic
+    applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
+    eq. 3 (``structure_audio``, ``structure_visual``), how much a consensus's members agree
+    (``consensus_agreement``), and for synthetic
     scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
     (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
     """
@@ -170,6 +172,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                       ("consensus_agreement", "member_agreement_")):
         if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
             metrics[key] = float(getattr(model, attr))
+    for modality, value in getattr(model, "structure_", {}).items():  # deciders="auto": why eq. 3 read what it read
+        if np.isfinite(value):
+            metrics[f"structure_{modality}"] = float(value)
     if lag_ceiling_nmi is not None:
         metrics["lag_ceiling_nmi"] = float(lag_ceiling_nmi)
     if true_lag_frames is not None:

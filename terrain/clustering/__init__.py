@@ -1,7 +1,8 @@
 """Clustering of per-frame latent features into pseudo labels: numpy / scikit-learn / scipy only (no torch).
 
-Each step stands alone (``sequences``, ``affinity``, ``agglomerative``, ``mixture``, ``lag``); ``estimators`` composes
-them into the clusterers the configs name; ``metrics`` evaluates and ``diagnostics`` explains.
+Each step stands alone (``sequences``, ``affinity``, ``agglomerative``, ``mixture``, ``lag``, ``structure``);
+``estimators`` composes them into the clusterers the configs name; ``metrics`` evaluates and ``diagnostics``
+explains.
 """
 
 from terrain.clustering.affinity import concat_distance, pairwise_distances, switching_distance
@@ -13,11 +14,12 @@ from terrain.clustering.lag import LagEstimate, estimate_lag, shift_earlier
 from terrain.clustering.metrics import HungarianMap, nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_bounds, sequence_ids, sequence_means
+from terrain.clustering.structure import cluster_structure
 
 __all__ = [
     "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
     "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap",
     "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
-    "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier",
+    "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier", "cluster_structure",
 ]

@@ -75,6 +75,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     lag_frames_, lag_gain_ : int, float
         The camera-wheel lag the members applied and its estimate's gain (the member's attributes): with
         ``lag_frames="auto"`` the first member estimates it and the others apply that estimate.
+    deciders_, structure_ : str, dict
+        The modalities that decided the members' eq. 3 and the cluster structure behind it: with
+        ``deciders="auto"`` the first member measures it and the others apply its decision.
     """
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
@@ -124,15 +127,20 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         # once around all of them (a member's own limit would restore the count while another still runs)
         with threadpool_limits(limits=1, user_api="blas"):
             first = []
-            if members[0].get_params().get("lag_frames") == "auto":
-                # the camera-wheel lag is the platform's, not a setting to vary: the first member estimates it,
-                # the others apply its estimate (one estimate, not one per seed)
+            params = members[0].get_params()
+            if params.get("lag_frames") == "auto" or params.get("deciders") == "auto":
+                # the camera-wheel lag is the platform's, and which modality has terrain structure the data's,
+                # not settings to vary: the first member estimates them, the others apply its estimates (one
+                # estimate, not one per seed)
                 first = [members[0].fit(X, recording_ids=recording_ids)]
-                members = [m.set_params(lag_frames=int(first[0].lag_frames_)) for m in members[1:]]
+                resolved = {"lag_frames": int(first[0].lag_frames_), "deciders": first[0].deciders_}
+                members = [m.set_params(**{k: v for k, v in resolved.items() if k in params}) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
+        self.deciders_ = getattr(self.members_[0], "deciders_", "both")
+        self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()

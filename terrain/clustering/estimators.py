@@ -24,11 +24,13 @@ from terrain.clustering.affinity import SCALES, DistanceScale, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
+from terrain.clustering.structure import cluster_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
 LATENT_KEYS = ("audio", "visual")
 PROPOSALS = ("audio", "audio_visual")  # latents that propose sequences (eq. 1)
+DECIDERS = ("both", "audio", "visual", "auto")  # the modalities whose distance eq. 3's minimum may take
 
 
 def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
@@ -60,14 +62,25 @@ class _SequenceDistance:
     """Eq. 3 (or the concatenation it replaces) between any sequences, scaled as the reference sequences' own
     matrices: ``distance(rows, cols)`` builds only the block asked for."""
 
-    def __init__(self, ma: np.ndarray, mv: np.ndarray, reference: np.ndarray, scale: str, switching: bool):
-        self.ma, self.mv, self.scale, self.switching = ma, mv, scale, switching
+    def __init__(self, ma: np.ndarray, mv: np.ndarray, reference: np.ndarray, scale: str, switching: bool,
+                 deciders: str = "both"):
+        self.ma, self.mv, self.scale, self.switching, self.deciders = ma, mv, scale, switching, deciders
         self.reference = np.flatnonzero(reference)
         self.audio = DistanceScale(scale).fit(ma[self.reference])
         self.visual = DistanceScale(scale).fit(mv[self.reference])
         self._squared_norms = [np.einsum("ij,ij->i", m, m) for m in (ma, mv)]  # for the join's blocks (below)
 
     def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The two scaled distances; a modality that may not decide (``deciders``) is infinitely far, so that
+        the minimum, the diagnostics and the join all read the other one."""
+        da, dv = self._scaled(rows, cols)
+        if self.deciders == "visual":
+            da = np.full_like(da, np.inf)
+        elif self.deciders == "audio":
+            dv = np.full_like(dv, np.inf)
+        return da, dv
+
+    def _scaled(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if np.array_equal(rows, cols):  # the matrix that is clustered: exact distances, zero diagonal
             return (self.audio.transform(cdist(self.ma[rows], self.ma[cols]), True),
                     self.visual.transform(cdist(self.mv[rows], self.mv[cols]), True))
@@ -159,6 +172,14 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         (terrain.clustering.agglomerative; a warning where no cut can). Unlike ``anchor_frames`` it also catches
         a group of outlier sequences.
 
+    deciders : {"both", "audio", "visual", "auto"}
+        Which modalities' distances eq. 3's minimum may take (with ``switching``): both (the paper), one, or
+        (not in the paper) "auto": both, unless one modality's cluster structure (terrain.clustering.structure,
+        measured without labels on the frames eq. 3 averages) is below ``min_structure_ratio`` times the other's;
+        that one then does not decide, so that a channel without terrain structure cannot join sequences at
+        random. It still proposes sequences where ``proposal`` says so.
+    min_structure_ratio : float
+        In [0, 1]: the threshold of ``deciders="auto"``.
     visual_keys : sequence of str
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
@@ -187,6 +208,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The lag applied (estimated when ``lag_frames="auto"``).
     lag_gain_ : float
         NMI gain of the estimated lag over none (NaN unless estimated).
+    deciders_ : str
+        The modalities that decided eq. 3 ("both", "audio" or "visual"; resolved when ``deciders="auto"``).
+    structure_ : dict
+        ``{"audio": ..., "visual": ...}``: each modality's cluster structure (NaN unless ``deciders="auto"``).
     """
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
@@ -195,8 +220,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
-                 visual_keys: Sequence[str] = ("visual",)):
+                 visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6):
         self.n_clusters = n_clusters
+        self.deciders = deciders
+        self.min_structure_ratio = min_structure_ratio
         self.visual_keys = visual_keys
         self.n_sequence_components = n_sequence_components
         self.max_sequences = max_sequences
@@ -245,6 +272,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
+        if self.deciders not in DECIDERS:
+            raise ValueError(f"deciders must be one of {DECIDERS}, got {self.deciders!r}")
+        if self.deciders != "both" and not self.switching:
+            raise ValueError(f"deciders={self.deciders!r} needs switching=True: without eq. 3's minimum no modality "
+                             "decides")
+        if not is_finite_number(self.min_structure_ratio) or not 0.0 <= self.min_structure_ratio <= 1.0:
+            raise ValueError(f"min_structure_ratio must be in [0, 1], got {self.min_structure_ratio!r}")
         if self.lag_frames != "auto" and not (is_int(self.lag_frames) and self.lag_frames >= 0):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
 
@@ -297,8 +331,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {int(anchors.sum())} clusters (the audio EM found too few sequences; "
                           "raise components_per_cluster)", UserWarning, stacklevel=2)
+        self.deciders_, self.structure_ = self._resolve_deciders(za, zv)
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
-                                     self.switching)
+                                     self.switching, self.deciders_)
         self._distance = distance
         self.visual_share_ = distance.visual_share()
         ia = np.flatnonzero(anchors)
@@ -312,6 +347,17 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_sequences_ = len(counts)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
+
+    def _resolve_deciders(self, za: np.ndarray, zv: np.ndarray) -> tuple[str, dict]:
+        if self.deciders != "auto":
+            return self.deciders, {"audio": float("nan"), "visual": float("nan")}
+        k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
+        structure = {"audio": cluster_structure(za, k, self.random_state),
+                     "visual": cluster_structure(zv, k, self.random_state)}
+        weaker, stronger = sorted(structure, key=structure.get)
+        if structure[stronger] > 0 and structure[weaker] < self.min_structure_ratio * structure[stronger]:
+            return stronger, structure
+        return "both", structure
 
     def reference_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(sequences, audio, visual)``: the reference sequences' indices (all, or the ``max_sequences``
