@@ -60,9 +60,14 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats"] = {**_MEMBER, "visual_keys"
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"] = {**CANDIDATES["consensus x4,6,8 joint share0.05 stats"],
                                                             "lag_frames": "auto"}
 # ... where a modality with under 0.6x the other's cluster structure (terrain.clustering.structure) does not decide
-# eq. 3 (the shipped ours_plus since it was chosen here)
+# eq. 3
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"], "deciders": "auto", "min_structure_ratio": 0.6}
+# ... and only segments of 30+ frames in the consensus's agreement matrix (slivers join afterwards): the shipped
+# ours_plus since both were chosen here
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"],
+    "consensus": {**_CONSENSUS, "anchor_frames": 30}}
 
 
 def make(params: dict, k: int, seed: int):

@@ -49,6 +49,7 @@ baselines:
     components_per_cluster: [4, 6, 8]
     n_seeds: 3
     min_cluster_share: 0.05
+    anchor_frames: 30
     n_clusters: null
     random_state: "${seed}"
     n_jobs: ${if_null:${threads},-1}

@@ -415,3 +415,62 @@ def test_cluster_structure_refuses_too_few_rows():
     with pytest.raises(ValueError, match=r"cluster_structure needs more than n_clusters=3 rows, got 3"):
         cluster_structure(np.zeros((3, 2)), 3)
     assert cluster_structure(np.ones((20, 2)), 3) == 0.0  # every row alike: no groups
+
+
+# The segments of a development consensus (Playground, scene seed 1, lag 22): seven long segments and the slivers
+# where the members' boundaries are a few frames apart, each with its vote pattern.
+_SLIVER_SEGMENTS = [  # (frames, majority class, the nine members' labels)
+    (168, 0, "111111111"),
+    (1, 0, "110111101"),
+    (2, 0, "110111100"),
+    (5, 0, "010111100"),
+    (380, 1, "010000100"),
+    (5, 1, "010100100"),
+    (1, 1, "011100101"),
+    (1, 1, "111100101"),
+    (4, 0, "111101101"),
+    (5, 0, "111111101"),
+    (549, 0, "111111111"),
+    (2, 1, "111111110"),
+    (1, 1, "111111100"),
+    (3, 1, "011111100"),
+    (2, 1, "010111100"),
+    (4, 1, "010101100"),
+    (2, 1, "010100100"),
+    (207, 1, "010000100"),
+    (5, 1, "011000100"),
+    (3, 1, "011100100"),
+    (5, 0, "011101100"),
+    (1, 0, "001101101"),
+    (7, 0, "001111011"),
+    (375, 0, "101111011"),
+    (4, 0, "101011011"),
+    (1, 0, "110011001"),
+    (2, 0, "110001100"),
+    (2, 0, "010001100"),
+    (503, 1, "010000100"),
+    (2, 0, "010000101"),
+    (448, 0, "101111011"),
+]
+
+
+def test_consensus_slivers_do_not_outvote_the_long_segments():
+    """Seven of the nine members separate the terrains (the long segments' votes say so), but the slivers between
+    their staggered boundaries chain the patterns: counted once each in average linkage they put the longest
+    stretch of terrain 0 with terrain 1 (NMI ~33). With ``anchor_frames`` only the long segments are merged and
+    the slivers join afterwards."""
+    from types import SimpleNamespace
+
+    from terrain.clustering import ConsensusClustering
+
+    frames = np.concatenate([[int(c) for c in votes] * np.ones((n, 1), int) for n, _, votes in _SLIVER_SEGMENTS])
+    truth = np.concatenate([np.full(n, cls) for n, cls, _ in _SLIVER_SEGMENTS])
+    scores = {}
+    for anchor in (0, 30):
+        consensus = ConsensusClustering(FeatureSwitchingClustering(), 2, anchor_frames=anchor)
+        consensus.members_ = [SimpleNamespace(labels_=frames[:, m]) for m in range(9)]
+        scores[anchor] = nmi(truth, consensus._combine().labels_)
+    majority = (frames.sum(1) > 4.5).astype(int)  # each frame's majority vote, for reference
+    assert scores[0] < 40 and scores[30] > 90 and scores[30] >= nmi(truth, majority) - 5
+    with pytest.raises(ValueError, match=r"anchor_frames must be a non-negative int, got -1"):
+        ConsensusClustering(FeatureSwitchingClustering(), 2, anchor_frames=-1).fit(_scene_latents()[1])

@@ -13,6 +13,10 @@ components_per_cluster: [4, 6, 8]
 n_seeds: 3
 min_cluster_share: 0.05
 max_segments: 2000
+# Only segments of 30+ frames (1 s) enter the consensus's agreement matrix; the slivers where the members'
+# boundaries are a few frames apart join afterwards (counted once each in average linkage they chained the long
+# segments across terrains; docs/RESULTS.md, "A modality without cluster structure does not decide eq. 3").
+anchor_frames: 30
 max_clusters: 10
 random_state: ${seed}
 n_jobs: ${if_null:${threads},-1}  # members fitted at once in threads: `threads`, or one per core (labels do not depend on it)

@@ -6,8 +6,10 @@ first decide a cluster. Evidence accumulation (Fred & Jain, IEEE TPAMI 27(6), 20
 every frame gets one member label per fit, the frames are cut into the segments where no member changes label
 (so each member's label is constant on a segment; a segment may span several of a member's sequences), two
 segments' distance is the share of members that put them in different clusters, and average linkage on that
-matrix (each segment counted once; the frame counts enter the share bound) gives the pseudo labels. Nothing in
-it looks at labels.
+matrix (each segment counted once; the frame counts enter the share bound) gives the pseudo labels. With
+``anchor_frames`` only segments that long enter the matrix: where the members' boundaries are a few frames apart
+they leave slivers whose votes lie between two patterns, and a chain of them joined long segments of different
+terrains. Nothing in it looks at labels.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClusterMixin, clone
 from threadpoolctl import threadpool_limits
 
-from terrain.checks import is_finite_number
+from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.metrics import nmi
@@ -49,6 +51,11 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     max_segments : int
         Memory bound: at most this many (the heaviest) segments enter the S x S agreement matrix; the others join
         the cluster they agree with most on average, as in FeatureSwitchingClustering's ``max_sequences``.
+    anchor_frames : int
+        > 0: only segments of at least that many frames enter the agreement matrix (unless fewer than two, or
+        than ``n_clusters``, are that long); shorter ones join as the segments beyond ``max_segments`` do. Where
+        the members' boundaries differ by a few frames they leave slivers with mixed votes; counted once each in
+        average linkage they can outvote the long segments between which they lie.
     max_clusters : int
         Upper bound for ``"auto"`` (the members' too).
     random_state : int
@@ -82,7 +89,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
                  n_seeds: int = 3, min_cluster_share: float = 0.05, max_segments: int = 2000,
-                 max_clusters: int = 10, random_state: int = 0, n_jobs: int | None = None):
+                 max_clusters: int = 10, random_state: int = 0, n_jobs: int | None = None, anchor_frames: int = 0):
+        self.anchor_frames = anchor_frames
         self.estimator = estimator
         self.n_clusters = n_clusters
         self.components_per_cluster = components_per_cluster
@@ -107,6 +115,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"components_per_cluster must be a non-empty list of positive ints, got {per!r}")
         check_positive_int(self.n_seeds, "n_seeds")
         check_positive_int(self.max_segments, "max_segments")
+        if not is_int(self.anchor_frames) or self.anchor_frames < 0:
+            raise ValueError(f"anchor_frames must be a non-negative int, got {self.anchor_frames!r}")
         if not is_finite_number(self.min_cluster_share) or not 0.0 <= self.min_cluster_share < 1.0:  # before any fit
             raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
         if len(per) * self.n_seeds < 2:
@@ -141,6 +151,10 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
         self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
+        return self._combine(recording_ids)
+
+    def _combine(self, recording_ids=None) -> "ConsensusClustering":
+        """The consensus of the fitted members (evidence accumulation; the module docstring)."""
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
@@ -149,6 +163,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         votes = member_labels[first]  # (n_segments, n_members)
         counts = np.bincount(self.sequence_ids_)
         reference = np.sort(np.argsort(-counts, kind="stable")[:self.max_segments])
+        anchored = reference[counts[reference] >= self.anchor_frames]
+        if len(anchored) >= max(2, self.n_clusters if self.n_clusters != "auto" else 2):
+            reference = anchored
         if self.n_clusters != "auto" and len(counts) < self.n_clusters:
             warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {len(counts)} clusters (the members found too few sequences; raise "
