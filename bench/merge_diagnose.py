@@ -84,6 +84,9 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
     out: dict = {"sequences": len(counts), "ceiling": sequence_ceiling_nmi(labels_true, ids)}
     for rule in RULES:
         d = combine(da, dv, rule)
+        if not np.isfinite(d).all():  # a modality kept out of eq. 3 (deciders) has no distances to compare
+            out[f"auc_{rule}"] = out[f"nmi_{rule}"] = float("nan")
+            continue
         out[f"auc_{rule}"] = 100 * roc_auc_score(same, -d[iu], sample_weight=weight) if 0 < same.sum() < len(same) \
             else float("nan")
         if len(rows) == len(counts):  # every sequence in the matrix: the same agglomeration with this distance

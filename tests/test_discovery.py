@@ -199,6 +199,7 @@ def test_true_lag_of_a_scene_without_the_field_comes_from_its_route(tiny_scene, 
     shutil.copytree(tiny_scene, old)
     meta = yaml.safe_load((old / "scene.yaml").read_text())
     recorded = meta["synthetic"].pop("camera_lag_frames")
+    del meta["synthetic"]["nuisance"]  # scenes from before the nuisance presets: the hard generator
     (old / "scene.yaml").write_text(yaml.safe_dump(meta))
     assert {s: true_camera_lag_frames(old, s) for s in ("train", "test")} == recorded
     meta["synthetic"]["generator_version"] = 0
@@ -218,9 +219,9 @@ def test_true_lag_of_a_route_is_the_lead_over_the_speed():
     route = make_route(np.random.default_rng(0), [CLASS_LIBRARY["Tile"], CLASS_LIBRARY["Carpet"]], 300, (3.0, 3.0),
                        speed=0.8)
     assert abs(route.camera_lag_frames() - CAMERA_LEAD_M / 0.8 * FPS) <= 1
-    with pytest.raises(ValueError, match=r"the route \(0.00 m\) is shorter than the camera lead"):
-        make_route(np.random.default_rng(0), [CLASS_LIBRARY["Tile"], CLASS_LIBRARY["Carpet"]], 30, (3.0, 3.0),
-                   speed=0.0).camera_lag_frames()
+    standing = make_route(np.random.default_rng(0), [CLASS_LIBRARY["Tile"], CLASS_LIBRARY["Carpet"]], 30, (3.0, 3.0),
+                          speed=0.0)
+    assert standing.camera_lag_frames() is None  # the wheel never reaches what the camera saw: no lag to give
 
 
 def test_cluster_logs_the_lag_error_against_the_true_lag():
@@ -472,5 +473,9 @@ def test_consensus_slivers_do_not_outvote_the_long_segments():
         scores[anchor] = nmi(truth, consensus._combine().labels_)
     majority = (frames.sum(1) > 4.5).astype(int)  # each frame's majority vote, for reference
     assert scores[0] < 40 and scores[30] > 90 and scores[30] >= nmi(truth, majority) - 5
+    # with n_clusters="auto" the anchors must leave room for every K tried: 2 anchors would allow none (one cluster)
+    auto = ConsensusClustering(FeatureSwitchingClustering(), "auto", anchor_frames=450, max_clusters=4)
+    auto.members_ = [SimpleNamespace(labels_=frames[:, m]) for m in range(9)]
+    assert auto._combine().n_clusters_ >= 2
     with pytest.raises(ValueError, match=r"anchor_frames must be a non-negative int, got -1"):
         ConsensusClustering(FeatureSwitchingClustering(), 2, anchor_frames=-1).fit(_scene_latents()[1])

@@ -144,12 +144,12 @@ def test_class_names_with_surrounding_spaces_are_refused(tmp_path):
         read_scene_info(root)
 
 
-@pytest.mark.parametrize("lag", [{"train": -3}, {"train": 2.5}, [22], {"train": True}])
+@pytest.mark.parametrize("lag", [{"train": -3}, {"train": 2.5}, [22], {"train": True}, {"val": 3}])
 def test_a_true_lag_that_is_no_frame_count_is_refused(tmp_path, lag):
     root = make_recorded_split(tmp_path / "s", n_frames=12)
     set_scene_yaml(root, synthetic={"camera_lag_frames": lag})
-    with pytest.raises(SceneFormatError, match=r"scene.yaml: 'synthetic.camera_lag_frames' must map splits to "
-                                               r"non-negative whole frame counts, got " + re.escape(repr(lag))):
+    with pytest.raises(SceneFormatError, match=r"scene.yaml: 'synthetic.camera_lag_frames' must map splits \(train, "
+                                               r"test\) to non-negative whole frame counts, got " + re.escape(repr(lag))):
         read_scene_info(root)
 
 

@@ -143,8 +143,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                 # not settings to vary: the first member estimates them, the others apply its estimates (one
                 # estimate, not one per seed)
                 first = [members[0].fit(X, recording_ids=recording_ids)]
-                resolved = {"lag_frames": int(first[0].lag_frames_), "deciders": first[0].deciders_}
-                members = [m.set_params(**{k: v for k, v in resolved.items() if k in params}) for m in members[1:]]
+                resolved = {key: getattr(first[0], f"{key}_") for key in ("lag_frames", "deciders") if key in params}
+                members = [m.set_params(**resolved) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
@@ -164,7 +164,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         counts = np.bincount(self.sequence_ids_)
         reference = np.sort(np.argsort(-counts, kind="stable")[:self.max_segments])
         anchored = reference[counts[reference] >= self.anchor_frames]
-        if len(anchored) >= max(2, self.n_clusters if self.n_clusters != "auto" else 2):
+        # enough anchors for the clusters asked for ("auto" tries up to max_clusters, which needs one more)
+        if len(anchored) >= (self.max_clusters + 1 if self.n_clusters == "auto" else max(2, self.n_clusters)):
             reference = anchored
         if self.n_clusters != "auto" and len(counts) < self.n_clusters:
             warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "

@@ -306,7 +306,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             za, zv = standardise(za), standardise(zv)
         self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
         if self.lag_frames == "auto":
-            k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
+            k = self._working_clusters()
             shortest = min(b.stop - b.start for b in blocks)
             lag = estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), k, self.random_state, blocks)
             self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
@@ -348,10 +348,14 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 
+    def _working_clusters(self) -> int:
+        """The cluster count the lag estimate and the structure measure use (with "auto": half the bound)."""
+        return self.n_clusters if self.n_clusters != "auto" else max(2, self.max_clusters // 2)
+
     def _resolve_deciders(self, za: np.ndarray, zv: np.ndarray) -> tuple[str, dict]:
         if self.deciders != "auto":
             return self.deciders, {"audio": float("nan"), "visual": float("nan")}
-        k = self.n_clusters if self.n_clusters != "auto" else self.max_clusters // 2
+        k = self._working_clusters()
         structure = {"audio": cluster_structure(za, k, self.random_state),
                      "visual": cluster_structure(zv, k, self.random_state)}
         weaker, stronger = sorted(structure, key=structure.get)

@@ -13,6 +13,7 @@ import numpy as np
 from sklearn.metrics import silhouette_score
 
 from terrain.clustering._validation import as_features
+from terrain.clustering.affinity import standardise
 from terrain.clustering.mixture import fit_kmeans
 
 
@@ -28,8 +29,10 @@ def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max
     rows = X[np.unique(np.linspace(0, len(X) - 1, min(max_rows, len(X))).astype(int))]
     if len(rows) <= n_clusters:
         raise ValueError(f"cluster_structure needs more than n_clusters={n_clusters} rows, got {len(rows)}")
-    rows = (rows - rows.mean(0)) / (rows.std(0) + 1e-12)
+    if np.ptp(rows, axis=0).max() == 0:  # every row alike: no structure at all
+        return 0.0
+    rows = standardise(rows)  # its global 1 / sqrt(columns) changes neither K-means nor the silhouette
     labels = fit_kmeans(rows, n_clusters, random_state)
-    if len(np.unique(labels)) < 2:  # every row alike: no structure at all
+    if len(np.unique(labels)) < 2:  # too few distinct rows for two groups
         return 0.0
     return float(silhouette_score(rows, labels))

@@ -81,9 +81,10 @@ def read_scene_info(scene_dir: str | Path) -> SceneInfo:
     synthetic = meta.get("synthetic") if isinstance(meta.get("synthetic"), dict) else {}
     ceiling = synthetic.get("lag_ceiling_nmi")
     lag = synthetic.get("camera_lag_frames")
-    if lag is not None and not (isinstance(lag, dict) and all(is_int(v) and v >= 0 for v in lag.values())):
-        raise SceneFormatError(f"{path}: 'synthetic.camera_lag_frames' must map splits to non-negative whole "
-                               f"frame counts, got {lag!r}")
+    if lag is not None and not (isinstance(lag, dict) and set(lag) <= set(SPLITS)
+                                and all(is_int(v) and v >= 0 for v in lag.values())):
+        raise SceneFormatError(f"{path}: 'synthetic.camera_lag_frames' must map splits ({', '.join(SPLITS)}) to "
+                               f"non-negative whole frame counts, got {lag!r}")
     return SceneInfo(name=str(meta.get("name") or scene_dir.name), fps=float(fps), classes=tuple(classes), root=scene_dir,
                      lag_ceiling_nmi=dict(ceiling) if isinstance(ceiling, dict) else None,
                      camera_lag_frames={str(k): int(v) for k, v in lag.items()} if lag is not None else None)

@@ -50,15 +50,14 @@ class Route:
         """Segment under the wheel at each frame (what the microphone hears; the camera sees further ahead)."""
         return self.segment_at(self.frame_wheel_m)
 
-    def camera_lag_frames(self) -> int:
+    def camera_lag_frames(self) -> int | None:
         """The true camera -> wheel lag: the median over frames of how many frames later the wheel reaches the
         floor seen at the image centre (frames whose floor the wheel reaches only after the route ends are left
-        out; a stop lengthens the lag of the frames before it, hence the median)."""
+        out; a stop lengthens the lag of the frames before it, hence the median). None if the route is shorter
+        than the camera lead."""
         reached = np.searchsorted(self.frame_wheel_m, self.frame_wheel_m + CAMERA_LEAD_M)
         lags = (reached - np.arange(len(reached)))[reached < len(reached)]
-        if not len(lags):
-            raise ValueError(f"the route ({self.frame_wheel_m[-1]:.2f} m) is shorter than the camera lead")
-        return int(np.median(lags))
+        return int(np.median(lags)) if len(lags) else None
 
 
 def _speed_profile(rng: np.random.Generator, duration_s: float, rate: float, nz: Nuisance) -> np.ndarray:

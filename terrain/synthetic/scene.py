@@ -60,7 +60,7 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
                    nz: Nuisance = NUISANCES["hard"]) -> tuple[float, int]:
     """Write one split; returns its lag ceiling, the NMI (x100) of the terrain under the wheel against the
     camera's labels (the best any labelling that follows the microphone without lag compensation can score), and
-    its true camera -> wheel lag in frames (Route.camera_lag_frames)."""
+    its true camera -> wheel lag in frames (Route.camera_lag_frames; None for a route shorter than the lead)."""
     route, audio, rendered = simulate_split(class_names, n_frames, segment_m, seed, scene_name, split, nz=nz)
     labels: list[str] = []
 
@@ -108,7 +108,7 @@ def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed
                           "nuisance": nuisance, "audio_rate": AUDIO_RATE,
                           "camera_lead_m": CAMERA_LEAD_M, "labels": "terrain at the image centre",
                           "lag_ceiling_nmi": {split: w[0] for split, w in written.items()},
-                          "camera_lag_frames": {split: w[1] for split, w in written.items()}},
+                          "camera_lag_frames": {split: w[1] for split, w in written.items() if w[1] is not None}},
         })
     return scene_dir
 
@@ -126,7 +126,7 @@ def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
     if meta.get("generator_version") != GENERATOR_VERSION:
         raise ValueError(f"{Path(scene_dir) / 'scene.yaml'}: written by generator version "
                          f"{meta.get('generator_version')!r}, this is version {GENERATOR_VERSION}")
-    nz = get_nuisance(meta["nuisance"])
+    nz = get_nuisance(meta.get("nuisance", "hard"))  # scenes from before the presets are the hard generator
     route = make_route(np.random.default_rng(_split_seed(meta["seed"], info.name, split)),
                        [CLASS_LIBRARY[c] for c in info.classes], meta["frames"][split],
                        nz.segment_m or SIZES[meta["size"]]["segment_m"], nz=nz)
