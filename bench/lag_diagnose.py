@@ -5,8 +5,8 @@
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split and fits the clusterer (default: the shipped ``ours_plus``, whose members
 estimate the lag, ``lag_frames: auto``) three times: as configured, with the lag fixed at 0 and, on synthetic
-scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, the
-estimator's gain and curve maximum, the true lag, and the NMI of each fit. The difference between the estimate's
+scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, its
+gain (the agreement NMI at the estimate minus at lag 0), the true lag, and the NMI of each fit. The difference between the estimate's
 NMI and the true lag's says whether the estimator or the rest of the method is what loses.
 
 Ground truth (the labels, the route) is used only to score; it is a development tool for issue 8 (use
@@ -91,6 +91,7 @@ def main(roots: list[str], clusterer_path: Path) -> None:
         print(f"mean NMI over the {len(synthetic)} synthetic runs: "
               + ", ".join(f"{name} {statistics.fmean(r[i] for r in synthetic):.1f}"
                           for i, name in enumerate(("at 0", "at the estimate", "at the true lag"))))
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
