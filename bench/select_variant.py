@@ -62,12 +62,18 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"] = {**CANDIDATES["consen
 # ... where a modality with under 0.6x the other's cluster structure (terrain.clustering.structure) does not decide
 # eq. 3
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"] = {
-    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"], "deciders": "auto", "min_structure_ratio": 0.6}
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"], "deciders": "auto", "min_structure_ratio": 0.6,
+    "structure_measure": "silhouette"}
 # ... and only segments of 30+ frames in the consensus's agreement matrix (slivers join afterwards): the shipped
 # ours_plus since both were chosen here
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"],
     "consensus": {**_CONSENSUS, "anchor_frames": 30}}
+# ... where the structure is the silhouette's gain over a Gaussian with the frames' covariance (comparable across
+# modalities of different widths) and a modality with under 0.45x the other's gain does not decide eq. 3
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "min_structure_ratio": 0.45,
+    "structure_measure": "gain"}
 
 
 def make(params: dict, k: int, seed: int):

@@ -403,6 +403,7 @@ def test_consensus_members_share_the_first_members_deciders():
     ({"deciders": "visual", "switching": False}, r"deciders='visual' needs switching=True"),
     ({"min_structure_ratio": 1.5}, r"min_structure_ratio must be in \[0, 1\], got 1.5"),
     ({"min_structure_ratio": True}, r"min_structure_ratio must be in \[0, 1\], got True"),
+    ({"structure_measure": "bic"}, r"structure_measure must be one of \('gain', 'silhouette'\), got 'bic'"),
 ])
 def test_bad_deciders_settings_are_refused_before_any_fit(params, message):
     _, feats = _scene_latents()
@@ -416,6 +417,29 @@ def test_cluster_structure_refuses_too_few_rows():
     with pytest.raises(ValueError, match=r"cluster_structure needs more than n_clusters=3 rows, got 3"):
         cluster_structure(np.zeros((3, 2)), 3)
     assert cluster_structure(np.ones((20, 2)), 3) == 0.0  # every row alike: no groups
+    with pytest.raises(ValueError, match=r"measure must be one of \('gain', 'silhouette'\), got 'gap'"):
+        cluster_structure(np.zeros((30, 2)), 3, measure="gap")
+
+
+def test_structure_gain_compares_modalities_of_different_widths():
+    """A narrow channel without groups (2 columns of Gaussian noise: K-means still finds a silhouette of 0.32)
+    beside a wide view with terrain groups under heavy noise (28 columns: silhouette 0.17): the silhouette alone
+    ranks the noise higher and gates the structured view, the gain over a Gaussian reference gates the noise. Catches a reference that is not subtracted, or one drawn without the frames' covariance (a wide view's
+    own Gaussian silhouette is lower than a narrow one's)."""
+    from terrain.clustering.structure import cluster_structure
+
+    rng = np.random.default_rng(0)
+    truth = np.repeat(np.arange(3), 400)
+    wide = np.eye(3)[truth] @ rng.normal(0, 0.9, (3, 28)) + rng.normal(size=(len(truth), 28))
+    narrow = rng.normal(size=(len(truth), 2)) @ np.array([[1.0, 0.5], [0.0, 1.0]])
+    assert cluster_structure(narrow, 3, measure="silhouette") > cluster_structure(wide, 3, measure="silhouette")
+    assert cluster_structure(wide, 3) > 0.05 > 0.03 > abs(cluster_structure(narrow, 3))
+    X = {"audio": narrow, "visual": wide}
+    gain = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto").fit(X)
+    assert gain.deciders_ == "visual"
+    silhouette = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
+                                            structure_measure="silhouette", min_structure_ratio=0.6).fit(X)
+    assert silhouette.deciders_ == "audio"
 
 
 # The segments of a development consensus (Playground, scene seed 1, lag 22): seven long segments and the slivers

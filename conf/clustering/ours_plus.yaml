@@ -34,6 +34,7 @@ estimator:
   # once, by the first member; docs/RESULTS.md, "A modality without cluster structure does not decide eq. 3").
   deciders: auto
   min_structure_ratio: 0.6
+  structure_measure: silhouette
   # Time bounds at scale (each member is one vote of nine; docs/BENCHMARKS.md, clustering): EM fitted on at
   # most ~6,000 frames, at most 1,000 sequences in eq. 3's matrix. Neither binds on the scenes of RESULTS.md
   # (2,700-5,400 frames, 37-80 sequences per member).

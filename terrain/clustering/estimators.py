@@ -24,7 +24,7 @@ from terrain.clustering.affinity import SCALES, DistanceScale, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
-from terrain.clustering.structure import cluster_structure
+from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
@@ -180,6 +180,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         random. It still proposes sequences where ``proposal`` says so.
     min_structure_ratio : float
         In [0, 1]: the threshold of ``deciders="auto"``.
+    structure_measure : {"gain", "silhouette"}
+        The cluster structure ``deciders="auto"`` compares (terrain.clustering.structure): the K-means
+        silhouette less that of a Gaussian with the frames' covariance, or the silhouette alone (which depends on
+        the modality's number of columns, so it is not comparable across modalities).
     visual_keys : sequence of str
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
@@ -220,10 +224,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
-                 visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6):
+                 visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.45,
+                 structure_measure: str = "gain"):
         self.n_clusters = n_clusters
         self.deciders = deciders
         self.min_structure_ratio = min_structure_ratio
+        self.structure_measure = structure_measure
         self.visual_keys = visual_keys
         self.n_sequence_components = n_sequence_components
         self.max_sequences = max_sequences
@@ -279,6 +285,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              "decides")
         if not is_finite_number(self.min_structure_ratio) or not 0.0 <= self.min_structure_ratio <= 1.0:
             raise ValueError(f"min_structure_ratio must be in [0, 1], got {self.min_structure_ratio!r}")
+        if self.structure_measure not in STRUCTURE_MEASURES:
+            raise ValueError(f"structure_measure must be one of {STRUCTURE_MEASURES}, got {self.structure_measure!r}")
         if self.lag_frames != "auto" and not (is_int(self.lag_frames) and self.lag_frames >= 0):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
 
@@ -356,8 +364,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if self.deciders != "auto":
             return self.deciders, {"audio": float("nan"), "visual": float("nan")}
         k = self._working_clusters()
-        structure = {"audio": cluster_structure(za, k, self.random_state),
-                     "visual": cluster_structure(zv, k, self.random_state)}
+        structure = {"audio": cluster_structure(za, k, self.random_state, measure=self.structure_measure),
+                     "visual": cluster_structure(zv, k, self.random_state, measure=self.structure_measure)}
         weaker, stronger = sorted(structure, key=structure.get)
         if structure[stronger] > 0 and structure[weaker] < self.min_structure_ratio * structure[stronger]:
             return stronger, structure

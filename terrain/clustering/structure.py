@@ -2,9 +2,16 @@
 
 Eq. 3's minimum lets either modality join two sequences. A modality without terrain structure (a vibration channel
 that hardly depends on the floor, say) then joins sequences at random, however good the other one is. Its frames
-show it: K-means on them finds no well-separated groups. The score is the silhouette of a K-means clustering of
-the standardised frames (-1..1; near 0: no groups), fitted and scored on at most ``max_rows`` evenly spread frames
+show it: K-means on them finds no well-separated groups. The score starts from the silhouette of a K-means
+clustering of the standardised frames (-1..1), fitted and scored on at most ``max_rows`` evenly spread frames
 (neighbouring frames at 30 fps are near duplicates; the silhouette is quadratic in the rows).
+
+A silhouette alone is not comparable across modalities: K-means finds some silhouette in any data, and how much
+depends on the number of columns and their correlations (on the development latents a Gaussian with the frames'
+own covariance scores 0.10-0.26: less for the 28 visual columns than for the 16 audio ones). ``measure="gain"``
+therefore subtracts the silhouette of that Gaussian reference (the same rows, columns and covariance, no groups;
+after the gap statistic's idea, Tibshirani, Walther and Hastie 2001): what is left is the structure beyond a
+single correlated blob, ~0 for a channel without groups. ``measure="silhouette"`` is the silhouette alone.
 """
 
 from __future__ import annotations
@@ -16,15 +23,20 @@ from terrain.clustering._validation import as_features
 from terrain.clustering.affinity import standardise
 from terrain.clustering.mixture import fit_kmeans
 
+MEASURES = ("gain", "silhouette")
 
-def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max_rows: int = 3000) -> float:
-    """Silhouette of K-means (``n_clusters``) on the per-column standardised rows of X (module docstring).
+
+def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max_rows: int = 3000,
+                      measure: str = "gain") -> float:
+    """Cluster structure of the rows of X: the K-means silhouette, less a Gaussian reference's (module docstring).
 
     >>> rng = np.random.default_rng(0)
     >>> groups = np.repeat(np.eye(3) * 10, 100, axis=0) + rng.normal(size=(300, 3))
-    >>> cluster_structure(groups, 3) > 0.7 > cluster_structure(rng.normal(size=(300, 3)), 3)
+    >>> cluster_structure(groups, 3) > 0.5 > 0.05 > abs(cluster_structure(rng.normal(size=(300, 3)), 3))
     True
     """
+    if measure not in MEASURES:
+        raise ValueError(f"measure must be one of {MEASURES}, got {measure!r}")
     X = as_features(X, "X")
     rows = X[np.unique(np.linspace(0, len(X) - 1, min(max_rows, len(X))).astype(int))]
     if len(rows) <= n_clusters:
@@ -32,6 +44,15 @@ def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max
     if np.ptp(rows, axis=0).max() == 0:  # every row alike: no structure at all
         return 0.0
     rows = standardise(rows)  # its global 1 / sqrt(columns) changes neither K-means nor the silhouette
+    score = _kmeans_silhouette(rows, n_clusters, random_state)
+    if measure == "silhouette":
+        return score
+    reference = np.random.default_rng(random_state).multivariate_normal(
+        np.zeros(rows.shape[1]), np.cov(rows, rowvar=False), size=len(rows), method="eigh")
+    return score - _kmeans_silhouette(reference, n_clusters, random_state)
+
+
+def _kmeans_silhouette(rows: np.ndarray, n_clusters: int, random_state: int) -> float:
     labels = fit_kmeans(rows, n_clusters, random_state)
     if len(np.unique(labels)) < 2:  # too few distinct rows for two groups
         return 0.0
