@@ -69,11 +69,14 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"] = {
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"],
     "consensus": {**_CONSENSUS, "anchor_frames": 30}}
-# ... where the structure is the silhouette's gain over a Gaussian with the frames' covariance (comparable across
+# ... where the structure is the silhouette's gain over a Gaussian with the frames' covariance (meant to compare
 # modalities of different widths) and a modality with under 0.45x the other's gain does not decide eq. 3
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "min_structure_ratio": 0.45,
     "structure_measure": "gain"}
+# ... the silhouette ratio again, but a modality with a silhouette of 0.25 or more always decides
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "structure_floor": 0.25}
 
 
 def make(params: dict, k: int, seed: int):

@@ -403,7 +403,9 @@ def test_consensus_members_share_the_first_members_deciders():
     ({"deciders": "visual", "switching": False}, r"deciders='visual' needs switching=True"),
     ({"min_structure_ratio": 1.5}, r"min_structure_ratio must be in \[0, 1\], got 1.5"),
     ({"min_structure_ratio": True}, r"min_structure_ratio must be in \[0, 1\], got True"),
-    ({"structure_measure": "bic"}, r"structure_measure must be one of \('gain', 'silhouette'\), got 'bic'"),
+    ({"structure_measure": "bic"}, r"structure_measure must be one of \('silhouette', 'gain'\), got 'bic'"),
+    ({"structure_floor": -0.1}, r"structure_floor must be None or in \[0, 1\], got -0.1"),
+    ({"structure_floor": "0.25"}, r"structure_floor must be None or in \[0, 1\], got '0.25'"),
 ])
 def test_bad_deciders_settings_are_refused_before_any_fit(params, message):
     _, feats = _scene_latents()
@@ -417,15 +419,17 @@ def test_cluster_structure_refuses_too_few_rows():
     with pytest.raises(ValueError, match=r"cluster_structure needs more than n_clusters=3 rows, got 3"):
         cluster_structure(np.zeros((3, 2)), 3)
     assert cluster_structure(np.ones((20, 2)), 3) == 0.0  # every row alike: no groups
-    with pytest.raises(ValueError, match=r"measure must be one of \('gain', 'silhouette'\), got 'gap'"):
+    with pytest.raises(ValueError, match=r"measure must be one of \('silhouette', 'gain'\), got 'gap'"):
         cluster_structure(np.zeros((30, 2)), 3, measure="gap")
 
 
-def test_structure_gain_compares_modalities_of_different_widths():
+def test_the_structure_gate_across_modalities_of_different_widths():
     """A narrow channel without groups (2 columns of Gaussian noise: K-means still finds a silhouette of 0.32)
-    beside a wide view with terrain groups under heavy noise (28 columns: silhouette 0.17): the silhouette alone
-    ranks the noise higher and gates the structured view, the gain over a Gaussian reference gates the noise. Catches a reference that is not subtracted, or one drawn without the frames' covariance (a wide view's
-    own Gaussian silhouette is lower than a narrow one's)."""
+    beside a wide view with terrain groups under heavy noise (28 columns: silhouette 0.17). The silhouette ratio
+    gates the structured view; the gain over a Gaussian reference gates the noise; a floor below the view's
+    silhouette keeps it deciding. Catches a reference that is not subtracted or is drawn without the frames'
+    covariance (a wide view's own Gaussian silhouette is lower than a narrow one's), and a floor that is ignored
+    or gates a modality above it."""
     from terrain.clustering.structure import cluster_structure
 
     rng = np.random.default_rng(0)
@@ -433,13 +437,18 @@ def test_structure_gain_compares_modalities_of_different_widths():
     wide = np.eye(3)[truth] @ rng.normal(0, 0.9, (3, 28)) + rng.normal(size=(len(truth), 28))
     narrow = rng.normal(size=(len(truth), 2)) @ np.array([[1.0, 0.5], [0.0, 1.0]])
     assert cluster_structure(narrow, 3, measure="silhouette") > cluster_structure(wide, 3, measure="silhouette")
-    assert cluster_structure(wide, 3) > 0.05 > 0.03 > abs(cluster_structure(narrow, 3))
+    gains = cluster_structure(wide, 3, measure="gain"), cluster_structure(narrow, 3, measure="gain")
+    assert gains[0] > 0.05 > 0.03 > abs(gains[1])
     X = {"audio": narrow, "visual": wide}
-    gain = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto").fit(X)
+    gain = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
+                                      structure_measure="gain", min_structure_ratio=0.45).fit(X)
     assert gain.deciders_ == "visual"
-    silhouette = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
-                                            structure_measure="silhouette", min_structure_ratio=0.6).fit(X)
+    silhouette = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto").fit(X)
     assert silhouette.deciders_ == "audio"
+    # a floor below the structured view's silhouette (0.17) keeps it deciding; one above it does not
+    floored = {floor: FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
+                                                 structure_floor=floor).fit(X).deciders_ for floor in (0.15, 0.25)}
+    assert floored == {0.15: "both", 0.25: "audio"}
 
 
 # The segments of a development consensus (Playground, scene seed 1, lag 22): seven long segments and the slivers

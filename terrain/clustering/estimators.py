@@ -180,10 +180,15 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         random. It still proposes sequences where ``proposal`` says so.
     min_structure_ratio : float
         In [0, 1]: the threshold of ``deciders="auto"``.
-    structure_measure : {"gain", "silhouette"}
+    structure_floor : float or None
+        In [0, 1] or None (no floor): with ``deciders="auto"``, a modality with at least this much structure
+        decides whatever the ratio (a silhouette of 0.25 or more is "weak" rather than "no substantial"
+        structure in Kaufman and Rousseeuw's reading; a very separable other modality then cannot gate it).
+    structure_measure : {"silhouette", "gain"}
         The cluster structure ``deciders="auto"`` compares (terrain.clustering.structure): the K-means
-        silhouette less that of a Gaussian with the frames' covariance, or the silhouette alone (which depends on
-        the modality's number of columns, so it is not comparable across modalities).
+        silhouette, or that less the silhouette of a Gaussian with the frames' covariance (meant to compare
+        modalities of different widths; it gated the audio of a development scene whose audio alone scores 82
+        NMI, docs/RESULTS.md, "The gate's measure").
     visual_keys : sequence of str
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
@@ -224,11 +229,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  n_init: int = 1, proposal: str = "audio", lag_frames: int | str = 0, max_lag_frames: int = 90,
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
-                 visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.45,
-                 structure_measure: str = "gain"):
+                 visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6,
+                 structure_floor: float | None = None, structure_measure: str = "silhouette"):
         self.n_clusters = n_clusters
         self.deciders = deciders
         self.min_structure_ratio = min_structure_ratio
+        self.structure_floor = structure_floor
         self.structure_measure = structure_measure
         self.visual_keys = visual_keys
         self.n_sequence_components = n_sequence_components
@@ -285,6 +291,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              "decides")
         if not is_finite_number(self.min_structure_ratio) or not 0.0 <= self.min_structure_ratio <= 1.0:
             raise ValueError(f"min_structure_ratio must be in [0, 1], got {self.min_structure_ratio!r}")
+        if self.structure_floor is not None and not (is_finite_number(self.structure_floor)
+                                                     and 0.0 <= self.structure_floor <= 1.0):
+            raise ValueError(f"structure_floor must be None or in [0, 1], got {self.structure_floor!r}")
         if self.structure_measure not in STRUCTURE_MEASURES:
             raise ValueError(f"structure_measure must be one of {STRUCTURE_MEASURES}, got {self.structure_measure!r}")
         if self.lag_frames != "auto" and not (is_int(self.lag_frames) and self.lag_frames >= 0):
@@ -367,7 +376,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         structure = {"audio": cluster_structure(za, k, self.random_state, measure=self.structure_measure),
                      "visual": cluster_structure(zv, k, self.random_state, measure=self.structure_measure)}
         weaker, stronger = sorted(structure, key=structure.get)
-        if structure[stronger] > 0 and structure[weaker] < self.min_structure_ratio * structure[stronger]:
+        floor = np.inf if self.structure_floor is None else self.structure_floor
+        if 0 < structure[stronger] and structure[weaker] < min(floor, self.min_structure_ratio * structure[stronger]):
             return stronger, structure
         return "both", structure
 

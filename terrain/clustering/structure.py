@@ -6,12 +6,12 @@ show it: K-means on them finds no well-separated groups. The score starts from t
 clustering of the standardised frames (-1..1), fitted and scored on at most ``max_rows`` evenly spread frames
 (neighbouring frames at 30 fps are near duplicates; the silhouette is quadratic in the rows).
 
-A silhouette alone is not comparable across modalities: K-means finds some silhouette in any data, and how much
-depends on the number of columns and their correlations (on the development latents a Gaussian with the frames'
-own covariance scores 0.10-0.26: less for the 28 visual columns than for the 16 audio ones). ``measure="gain"``
-therefore subtracts the silhouette of that Gaussian reference (the same rows, columns and covariance, no groups;
-after the gap statistic's idea, Tibshirani, Walther and Hastie 2001): what is left is the structure beyond a
-single correlated blob, ~0 for a channel without groups. ``measure="silhouette"`` is the silhouette alone.
+``measure="gain"`` subtracts the silhouette of a Gaussian reference with the frames' own covariance (the same
+rows and columns, no groups; after the gap statistic's idea, Tibshirani, Walther and Hastie 2001): K-means finds
+some silhouette in any data, more in few columns than in many (0.10-0.26 on the development latents), and the gain
+was meant to compare modalities of different widths. It gated the wrong modality on a development scene (its
+audio had a gain of 0.08 and alone scores 82 NMI; docs/RESULTS.md, "The gate's measure"), so the shipped
+``ours_plus`` compares the silhouette alone, with a floor (terrain.clustering.FeatureSwitchingClustering).
 """
 
 from __future__ import annotations
@@ -23,16 +23,19 @@ from terrain.clustering._validation import as_features
 from terrain.clustering.affinity import standardise
 from terrain.clustering.mixture import fit_kmeans
 
-MEASURES = ("gain", "silhouette")
+MEASURES = ("silhouette", "gain")
 
 
 def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max_rows: int = 3000,
-                      measure: str = "gain") -> float:
-    """Cluster structure of the rows of X: the K-means silhouette, less a Gaussian reference's (module docstring).
+                      measure: str = "silhouette") -> float:
+    """Cluster structure of the rows of X: the K-means silhouette, or its gain over a Gaussian reference.
 
     >>> rng = np.random.default_rng(0)
     >>> groups = np.repeat(np.eye(3) * 10, 100, axis=0) + rng.normal(size=(300, 3))
-    >>> cluster_structure(groups, 3) > 0.5 > 0.05 > abs(cluster_structure(rng.normal(size=(300, 3)), 3))
+    >>> cluster_structure(groups, 3) > 0.7 > cluster_structure(rng.normal(size=(300, 3)), 3)
+    True
+    >>> noise_gain = cluster_structure(rng.normal(size=(300, 3)), 3, measure="gain")
+    >>> cluster_structure(groups, 3, measure="gain") > 0.5 > 0.05 > abs(noise_gain)
     True
     """
     if measure not in MEASURES:
