@@ -29,11 +29,14 @@ estimator:
   min_cluster_share: 0.05
   visual_keys: [visual, image_stats]
   lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
-  # A modality whose frames have under 0.6x the other's cluster structure (silhouette of K-means, no labels) does
-  # not decide eq. 3: a vibration channel without terrain structure cannot join sequences at random (measured
-  # once, by the first member; docs/RESULTS.md, "A modality without cluster structure does not decide eq. 3").
+  # A modality whose frames have under 0.6x the other's cluster structure (silhouette of K-means, no labels) and
+  # under 0.25 (below "weak" structure) does not decide eq. 3: a vibration channel without terrain structure
+  # cannot join sequences at random, and a very separable audio cannot gate a camera with structure (measured
+  # once, by the first member; docs/RESULTS.md, "A modality without cluster structure does not decide eq. 3" and
+  # "The gate's measure").
   deciders: auto
   min_structure_ratio: 0.6
+  structure_floor: 0.25
   structure_measure: silhouette
   # Time bounds at scale (each member is one vote of nine; docs/BENCHMARKS.md, clustering): EM fitted on at
   # most ~6,000 frames, at most 1,000 sequences in eq. 3's matrix. Neither binds on the scenes of RESULTS.md
