@@ -65,7 +65,7 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag"], "deciders": "auto", "min_structure_ratio": 0.6,
     "structure_measure": "silhouette"}
 # ... and only segments of 30+ frames in the consensus's agreement matrix (slivers join afterwards): the shipped
-# ours_plus since both were chosen here
+# ours_plus from 28c9194 to d0ece5d
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders"],
     "consensus": {**_CONSENSUS, "anchor_frames": 30}}
@@ -74,7 +74,8 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"] = {
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "min_structure_ratio": 0.45,
     "structure_measure": "gain"}
-# ... the silhouette ratio again, but a modality with a silhouette of 0.25 or more always decides
+# ... the silhouette ratio again, but a modality with a silhouette of 0.25 or more always decides: the shipped
+# ours_plus since d0ece5d
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "structure_floor": 0.25}
 

@@ -424,31 +424,32 @@ def test_cluster_structure_refuses_too_few_rows():
 
 
 def test_the_structure_gate_across_modalities_of_different_widths():
-    """A narrow channel without groups (2 columns of Gaussian noise: K-means still finds a silhouette of 0.32)
-    beside a wide view with terrain groups under heavy noise (28 columns: silhouette 0.17). The silhouette ratio
-    gates the structured view; the gain over a Gaussian reference gates the noise; a floor below the view's
-    silhouette keeps it deciding. Catches a reference that is not subtracted or is drawn without the frames'
-    covariance (a wide view's own Gaussian silhouette is lower than a narrow one's), and a floor that is ignored
-    or gates a modality above it."""
+    """A narrow channel without groups (2 strongly correlated columns of Gaussian noise: K-means still finds a
+    silhouette of 0.44) beside a wide view with terrain groups under heavy noise (28 columns: silhouette 0.17).
+    The silhouette ratio gates the structured view; the gain over a Gaussian reference gates the noise; a floor
+    below the view's silhouette keeps it deciding. Catches a reference that is not subtracted or is drawn
+    without the frames' covariance (an uncorrelated one leaves the noise a gain of ~0.1), a floor that is ignored,
+    and a floor that replaces the ratio instead of bounding it."""
     from terrain.clustering.structure import cluster_structure
 
     rng = np.random.default_rng(0)
     truth = np.repeat(np.arange(3), 400)
     wide = np.eye(3)[truth] @ rng.normal(0, 0.9, (3, 28)) + rng.normal(size=(len(truth), 28))
-    narrow = rng.normal(size=(len(truth), 2)) @ np.array([[1.0, 0.5], [0.0, 1.0]])
+    narrow = rng.normal(size=(len(truth), 2)) @ np.linalg.cholesky([[1.0, 0.9], [0.9, 1.0]]).T
     assert cluster_structure(narrow, 3, measure="silhouette") > cluster_structure(wide, 3, measure="silhouette")
-    gains = cluster_structure(wide, 3, measure="gain"), cluster_structure(narrow, 3, measure="gain")
-    assert gains[0] > 0.05 > 0.03 > abs(gains[1])
+    assert cluster_structure(wide, 3, measure="gain") > 0.05
+    assert abs(cluster_structure(narrow, 3, measure="gain")) < 0.03
     X = {"audio": narrow, "visual": wide}
-    gain = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
-                                      structure_measure="gain", min_structure_ratio=0.45).fit(X)
-    assert gain.deciders_ == "visual"
-    silhouette = FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto").fit(X)
-    assert silhouette.deciders_ == "audio"
-    # a floor below the structured view's silhouette (0.17) keeps it deciding; one above it does not
-    floored = {floor: FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
-                                                 structure_floor=floor).fit(X).deciders_ for floor in (0.15, 0.25)}
-    assert floored == {0.15: "both", 0.25: "audio"}
+
+    def deciders(**params):
+        return FeatureSwitchingClustering(3, scale="median", components_per_cluster=3, deciders="auto",
+                                          **params).fit(X).deciders_
+
+    assert deciders(structure_measure="gain", min_structure_ratio=0.45) == "visual"
+    assert deciders() == "audio"  # the silhouette ratio alone: 0.17 < 0.6 x 0.44
+    assert deciders(structure_floor=0.15) == "both"  # the view's 0.17 is above the floor
+    assert deciders(structure_floor=0.25) == "audio"  # below both bounds
+    assert deciders(structure_floor=0.25, min_structure_ratio=0.3) == "both"  # below the floor, not the ratio
 
 
 # The segments of a development consensus (Playground, scene seed 1, lag 22): seven long segments and the slivers

@@ -175,15 +175,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     deciders : {"both", "audio", "visual", "auto"}
         Which modalities' distances eq. 3's minimum may take (with ``switching``): both (the paper), one, or
         (not in the paper) "auto": both, unless one modality's cluster structure (terrain.clustering.structure,
-        measured without labels on the frames eq. 3 averages) is below ``min_structure_ratio`` times the other's;
-        that one then does not decide, so that a channel without terrain structure cannot join sequences at
+        measured without labels on the frames eq. 3 averages) is below ``min_structure_ratio`` times the other's
+        and below ``structure_floor``; that one then does not decide, so that a channel without terrain structure cannot join sequences at
         random. It still proposes sequences where ``proposal`` says so.
     min_structure_ratio : float
         In [0, 1]: the threshold of ``deciders="auto"``.
     structure_floor : float or None
         In [0, 1] or None (no floor): with ``deciders="auto"``, a modality with at least this much structure
         decides whatever the ratio (a silhouette of 0.25 or more is "weak" rather than "no substantial"
-        structure in Kaufman and Rousseeuw's reading; a very separable other modality then cannot gate it).
+        structure in Kaufman and Rousseeuw's reading; a very separable other modality then cannot gate it). It
+        is compared with ``structure_measure``'s values: that reading holds for the silhouette only.
     structure_measure : {"silhouette", "gain"}
         The cluster structure ``deciders="auto"`` compares (terrain.clustering.structure): the K-means
         silhouette, or that less the silhouette of a Gaussian with the frames' covariance (meant to compare
