@@ -176,8 +176,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Which modalities' distances eq. 3's minimum may take (with ``switching``): both (the paper), one, or
         (not in the paper) "auto": both, unless one modality's cluster structure (terrain.clustering.structure,
         measured without labels on the frames eq. 3 averages) is below ``min_structure_ratio`` times the other's
-        and below ``structure_floor``; that one then does not decide, so that a channel without terrain structure cannot join sequences at
-        random. It still proposes sequences where ``proposal`` says so.
+        and below ``structure_floor``; that one then does not decide, so that a channel without terrain structure
+        cannot join sequences at random. It still proposes sequences where ``proposal`` says so.
     min_structure_ratio : float
         In [0, 1]: the threshold of ``deciders="auto"``.
     structure_floor : float or None

@@ -34,8 +34,9 @@ def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max
     >>> groups = np.repeat(np.eye(3) * 10, 100, axis=0) + rng.normal(size=(300, 3))
     >>> cluster_structure(groups, 3) > 0.7 > cluster_structure(rng.normal(size=(300, 3)), 3)
     True
-    >>> noise_gain = cluster_structure(rng.normal(size=(300, 3)), 3, measure="gain")
-    >>> cluster_structure(groups, 3, measure="gain") > 0.5 > 0.05 > abs(noise_gain)
+    >>> cluster_structure(groups, 3, measure="gain") > 0.5
+    True
+    >>> abs(cluster_structure(rng.normal(size=(300, 3)), 3, measure="gain")) < 0.05  # no groups: ~0
     True
     """
     if measure not in MEASURES:
