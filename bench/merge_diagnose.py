@@ -1,10 +1,11 @@
 """Where the merge (eq. 3 + agglomerative) goes wrong, and which modality decides it, on finished runs' latents.
 
-    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours_unscaled] [--visual-keys ...]
+    .venv/bin/python bench/merge_diagnose.py <run or multirun dir> [...] [--clusterer ours] [--visual-keys ...]
 
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of
-conf/train.yaml, or ``ours`` = the experiment's clustering) and, on its sequences (each labelled by its majority
+conf/train.yaml such as ``ours``, today's experiment=ours; or ``run``, the default: the run's own clustering, as
+its metrics.json records it) and, on its sequences (each labelled by its majority
 ground-truth class; pairs weighted by frames x frames), prints:
 
 * how well each distance separates same-class from different-class sequence pairs (weighted ROC AUC): audio,
@@ -117,7 +118,7 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
             dm.setup()
             features = encode_split(AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True), dm, "train")
             k, y = dm.num_classes, dm.labels("train")
-            if clusterer == "ours":
+            if clusterer == "run":
                 est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
             else:
                 est = instantiate(baselines[clusterer], _convert_="all", n_clusters=k, random_state=int(cfg.seed))
@@ -157,8 +158,8 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
-    ap.add_argument("--clusterer", default="ours", help="'ours' (the run's own clustering) or a "
-                    "FeatureSwitchingClustering baseline of conf/train.yaml")
+    ap.add_argument("--clusterer", default="run", help="'run' (the run's own clustering) or a "
+                    "FeatureSwitchingClustering baseline of conf/train.yaml (e.g. ours: today's experiment=ours)")
     ap.add_argument("--visual-keys", nargs="+", default=None,
                     help="replace the clusterer's visual_keys (e.g. visual image_stats)")
     args = ap.parse_args()

@@ -14,6 +14,7 @@ import json
 import statistics
 from pathlib import Path
 
+import numpy as np
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
@@ -127,7 +128,9 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
                 structure = getattr(fitted, "structure_", {})
                 decided = (f", structure a {structure['audio']:.2f} v {structure['visual']:.2f}: "
                            f"{fitted.deciders_}" if params.get("deciders") == "auto" else "")
-                row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, visual {fitted.visual_share_:.2f}"
+                largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
+                row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, largest {largest:.2f}, "
+                           f"visual {fitted.visual_share_:.2f}"
                            f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided})")
             print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
                   flush=True)

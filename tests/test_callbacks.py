@@ -29,8 +29,10 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     assert result.cluster_to_class() == hmap.mapping_.tolist()
     assert result.metrics["mapped_accuracy"] == pytest.approx(100.0) == result.metrics["purity"]
     assert result.cluster_to_majority_class() == hmap.majority_.tolist()
+    assert result.metrics["largest_cluster_share"] == pytest.approx(0.5)
     unlabelled = cluster(feats, FeatureSwitchingClustering(2, n_sequence_components=2), {}, None, 2)
     assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics
+    assert unlabelled.metrics["largest_cluster_share"] == pytest.approx(0.5)  # label-free: logged without truth
     # terrain 0 split in two clusters (sounds at 0 and 4), terrains 1 and 2 joined in one (both at 8): the
     # one-to-one map must name a terrain-0 cluster after another terrain, the majority map (purity) need not
     truth3 = np.repeat([0, 0, 1, 2], 30)
@@ -38,6 +40,8 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     feats3 = {"audio": rng.normal(sound[:, None], 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
     split = cluster(feats3, FeatureSwitchingClustering(3, n_sequence_components=3), {}, truth3, 3)
     assert split.metrics["purity"] == pytest.approx(75.0) and split.metrics["mapped_accuracy"] == pytest.approx(50.0)
+    # the joined terrains' cluster holds half the frames (the largest, not the mean share of 1/3)
+    assert split.metrics["largest_cluster_share"] == pytest.approx(0.5) and np.bincount(split.labels).min() == 30
 
 
 def test_cluster_logs_a_consensus_with_its_agreement_and_no_single_fit_diagnostics():

@@ -166,7 +166,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                           audio_labels=getattr(model, "audio_labels_", None),
                           sequence_ids=getattr(model, "sequence_ids_", None), features=dict(features),
                           baseline_labels=baseline_labels, skipped_baselines=skipped)
-    metrics = {"n_clusters": float(result.n_clusters)}
+    # needs no labels: a collapse into one giant cluster (chaining; an outlier stretch keeping a cluster of its
+    # own) shows in a run on the user's own recordings too
+    metrics = {"n_clusters": float(result.n_clusters),
+               "largest_cluster_share": float(np.bincount(result.labels).max() / len(result.labels))}
     for key, attr in (("n_sequences", "n_sequences_"), ("switch_visual_share", "visual_share_"),
                       ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_"),
                       ("consensus_agreement", "member_agreement_")):
