@@ -211,6 +211,25 @@ def test_true_lag_of_a_scene_without_the_field_comes_from_its_route(tiny_scene, 
     assert true_camera_lag_frames(old, "train") is None  # a recorded scene: no true lag
 
 
+def test_split_route_is_the_route_the_scene_was_written_from(tiny_scene):
+    """bench/latent_factors.py reads speed and segments from the route simulated again: it must be the route of
+    the written frames (the camera's labels are the segments at the image centre), not another draw."""
+    import csv
+
+    from terrain.synthetic import split_route
+    from terrain.synthetic.route import CAMERA_LEAD_M
+
+    info = yaml.safe_load((tiny_scene / "scene.yaml").read_text())
+    for split in ("train", "test"):
+        with open(tiny_scene / split / "labels.csv", newline="") as f:
+            written = [row["label"] for row in csv.DictReader(f)]
+        route = split_route(tiny_scene, split)
+        seen = route.segment_at(route.frame_wheel_m + CAMERA_LEAD_M)
+        assert len(route.frame_speed) == len(written) == info["synthetic"]["frames"][split]
+        assert [info["classes"][route.segments[s].cls] for s in seen] == written
+        assert len({route.segments[s].cls for s in seen}) > 1  # a route of one terrain would pass any seed
+
+
 def test_true_lag_of_a_route_is_the_lead_over_the_speed():
     """At a constant speed the wheel reaches the floor seen at the image centre lead / speed later."""
     from terrain.synthetic.library import CLASS_LIBRARY

@@ -16,7 +16,7 @@ from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES
 from terrain.synthetic.nuisance import NUISANCES, Nuisance
 from terrain.synthetic.nuisance import nuisance as get_nuisance
 from terrain.synthetic.looks import render_frames
-from terrain.synthetic.route import AUDIO_RATE, CAMERA_LEAD_M, FPS, make_route
+from terrain.synthetic.route import AUDIO_RATE, CAMERA_LEAD_M, FPS, Route, make_route
 from terrain.synthetic.sounds import synthesize_audio
 from terrain.log import RankedLogger
 
@@ -113,13 +113,10 @@ def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed
     return scene_dir
 
 
-def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
-    """The true camera -> wheel lag of a synthetic split (scene.yaml's ``camera_lag_frames``); for a scene written
-    before that field, from its route, simulated again from scene.yaml's generator settings (no frames or audio are
-    made). None for a recorded scene."""
+def split_route(scene_dir: str | Path, split: str) -> Route | None:
+    """The route (segments, speed, wheel position per frame) of a synthetic split, simulated again from
+    scene.yaml's generator settings (no frames or audio are made); None for a recorded scene."""
     info = read_scene_info(scene_dir)
-    if info.camera_lag_frames is not None:
-        return info.camera_lag_frames.get(split)
     meta = (yaml.safe_load((Path(scene_dir) / "scene.yaml").read_text(encoding="utf-8")) or {}).get("synthetic")
     if not isinstance(meta, dict):
         return None
@@ -127,7 +124,16 @@ def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
         raise ValueError(f"{Path(scene_dir) / 'scene.yaml'}: written by generator version "
                          f"{meta.get('generator_version')!r}, this is version {GENERATOR_VERSION}")
     nz = get_nuisance(meta.get("nuisance", "hard"))  # scenes from before the presets are the hard generator
-    route = make_route(np.random.default_rng(_split_seed(meta["seed"], info.name, split)),
-                       [CLASS_LIBRARY[c] for c in info.classes], meta["frames"][split],
-                       nz.segment_m or SIZES[meta["size"]]["segment_m"], nz=nz)
-    return route.camera_lag_frames()
+    return make_route(np.random.default_rng(_split_seed(meta["seed"], info.name, split)),
+                      [CLASS_LIBRARY[c] for c in info.classes], meta["frames"][split],
+                      nz.segment_m or SIZES[meta["size"]]["segment_m"], nz=nz)
+
+
+def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
+    """The true camera -> wheel lag of a synthetic split (scene.yaml's ``camera_lag_frames``); for a scene written
+    before that field, from its route (:func:`split_route`). None for a recorded scene."""
+    info = read_scene_info(scene_dir)
+    if info.camera_lag_frames is not None:
+        return info.camera_lag_frames.get(split)
+    route = split_route(scene_dir, split)
+    return None if route is None else route.camera_lag_frames()

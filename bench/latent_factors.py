@@ -1,0 +1,96 @@
+"""What each latent follows on synthetic scenes: the terrain, or the platform's speed.
+
+    .venv/bin/python bench/latent_factors.py <run or multirun dir> [...]
+
+For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run on a
+synthetic scene, and its metrics.json), encodes the train split and rebuilds the split's route
+(terrain.synthetic.split_route: speed and terrain segments per frame). For z_audio and z_visual it prints the share
+of the latent's variance (each dimension standardised; R^2 of a least-squares fit, variance-weighted over the
+dimensions) that is explained by
+
+* the terrain: one-hot class of the floor the modality senses (under the wheel for the microphone, at the image
+  centre for the camera);
+* the speed: speed and speed^2 (the wheel's friction noise grows with speed and shifts up in frequency, its
+  joint impacts come faster; motion blur grows with it);
+
+and the NMI of K-means (K = classes) on the latent against the terrain it senses. A latent whose speed share
+exceeds its terrain share clusters by how fast the platform was pushed: no clustering of it can find the
+terrain. Ground truth and the route are used only to score: a development tool for issue 8.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+from sklearn.cluster import KMeans
+from sklearn.linear_model import LinearRegression
+
+import terrain  # noqa: F401  (registers the configs' resolvers)
+from terrain.callbacks import encode_split
+from terrain.clustering import nmi
+from terrain.clustering.affinity import standardise
+from terrain.models import AudioVisualVAE
+from terrain.synthetic import split_route
+from terrain.synthetic.route import CAMERA_LEAD_M
+
+COLUMNS = ("audio_terrain_r2", "audio_speed_r2", "visual_terrain_r2", "visual_speed_r2", "audio_kmeans_nmi",
+           "visual_kmeans_nmi")
+
+
+def explained(latent: np.ndarray, regressors: np.ndarray) -> float:
+    """Variance-weighted R^2 (x100) of the standardised latent on the regressors (least squares)."""
+    z = standardise(latent)
+    return 100 * float(LinearRegression().fit(regressors, z).score(regressors, z))
+
+
+def factors(features: dict[str, np.ndarray], route, n_classes: int, seed: int) -> dict[str, float]:
+    n = len(features["audio"])
+    speed = route.frame_speed[:n]
+    segment_class = np.array([s.cls for s in route.segments])
+    heard = segment_class[route.frame_wheel_segment[:n]]
+    seen = segment_class[route.segment_at(route.frame_wheel_m[:n] + CAMERA_LEAD_M)]
+    speed_terms = np.c_[speed, speed ** 2]
+    out = {}
+    for key, terrain_labels in (("audio", heard), ("visual", seen)):
+        one_hot = np.eye(n_classes)[terrain_labels]
+        out[f"{key}_terrain_r2"] = explained(features[key], one_hot)
+        out[f"{key}_speed_r2"] = explained(features[key], speed_terms)
+        labels = KMeans(n_classes, n_init=10, random_state=seed).fit_predict(standardise(features[key]))
+        out[f"{key}_kmeans_nmi"] = nmi(terrain_labels, labels)
+    return out
+
+
+def main(roots: list[str]) -> None:
+    print("| run | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
+    rows = []
+    for root in roots:
+        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
+            run = ckpt.parent.parent
+            cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])
+            dm = instantiate(cfg.data, progress=False)
+            dm.setup()
+            route = split_route(dm.scene.root, "train")
+            if route is None:
+                print(f"(skipped {run}: {dm.scene.name} is a recorded scene, it has no route)")
+                continue
+            features = encode_split(AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True), dm, "train")
+            row = factors(features, route, dm.num_classes, int(cfg.seed))
+            rows.append(row)
+            print(f"| {dm.scene.name} {dm.scene.root.name.rsplit('_', 1)[-1]} s{cfg.seed} | "
+                  + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |", flush=True)
+    if rows:
+        print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in rows):.1f}" for c in COLUMNS) + " |")
+        faster = sum(r["audio_speed_r2"] > r["audio_terrain_r2"] for r in rows)
+        print(f"\nruns whose z_audio follows the speed more than the terrain: {faster} of {len(rows)}")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    main(ap.parse_args().roots)
