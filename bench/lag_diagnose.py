@@ -16,7 +16,6 @@ development scene seeds).
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import warnings
 from pathlib import Path
@@ -25,11 +24,11 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import terrain  # noqa: F401  (registers the configs' resolvers)
-from terrain.callbacks import encode_split
 from terrain.callbacks.pseudo_labels import drive_kwargs, for_scene
 from terrain.clustering import nmi
-from terrain.models import AudioVisualVAE
 from terrain.synthetic import true_camera_lag_frames
+
+from finished_runs import finished_runs  # bench/
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -52,37 +51,32 @@ def main(roots: list[str], clusterer_path: Path) -> None:
     errors, rows = [], []
     print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for root in roots:
-        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
-            run = ckpt.parent.parent
-            cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])
-            dm = instantiate(cfg.data, progress=False)
-            dm.setup()
-            model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
-            features = encode_split(model, dm, "train")
-            truth, k = dm.labels("train"), dm.num_classes
-            drives = drive_kwargs(dm.splits["train"].recording_ids)
-            true_lag = true_camera_lag_frames(dm.scene.root, "train")
+    for run in finished_runs(roots):
+        cfg, dm = run.cfg, run.datamodule
+        features = run.train_features()
+        truth, k = dm.labels("train"), dm.num_classes
+        drives = drive_kwargs(dm.splits["train"].recording_ids)
+        true_lag = true_camera_lag_frames(dm.scene.root, "train")
 
-            def fit(lag):
-                clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
-                if lag is not None:
-                    clusterer = with_lag(clusterer, lag)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # the search-bound warning: its estimate is printed
-                    return clusterer.fit(features, **drives)
+        def fit(lag):
+            clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
+            if lag is not None:
+                clusterer = with_lag(clusterer, lag)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the search-bound warning: its estimate is printed
+                return clusterer.fit(features, **drives)
 
-            estimated = fit(None)
-            estimate = int(estimated.lag_frames_)
-            scores = [nmi(truth, fit(0).labels_), nmi(truth, estimated.labels_)]
-            if true_lag is not None:
-                scores.append(nmi(truth, fit(true_lag).labels_))
-                errors.append(estimate - true_lag)
-            rows.append(scores)
-            error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
-            print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
-                  f"| {estimate} | {error} | {estimated.lag_gain_:.1f} | "
-                  + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |"), flush=True)
+        estimated = fit(None)
+        estimate = int(estimated.lag_frames_)
+        scores = [nmi(truth, fit(0).labels_), nmi(truth, estimated.labels_)]
+        if true_lag is not None:
+            scores.append(nmi(truth, fit(true_lag).labels_))
+            errors.append(estimate - true_lag)
+        rows.append(scores)
+        error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
+        print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
+              f"| {estimate} | {error} | {estimated.lag_gain_:.1f} | "
+              + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |"), flush=True)
     if errors:
         print(f"\nlag error over {len(errors)} synthetic runs: mean absolute {statistics.fmean(map(abs, errors)):.1f} "
               f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}")

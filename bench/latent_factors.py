@@ -21,23 +21,18 @@ terrain. Ground truth and the route are used only to score: a development tool f
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-from pathlib import Path
 
 import numpy as np
-from hydra.utils import instantiate
-from omegaconf import OmegaConf
 from sklearn.cluster import KMeans
 from sklearn.linear_model import LinearRegression
 
-import terrain  # noqa: F401  (registers the configs' resolvers)
-from terrain.callbacks import encode_split
 from terrain.clustering import nmi
 from terrain.clustering.affinity import standardise
-from terrain.models import AudioVisualVAE
 from terrain.synthetic import split_route
 from terrain.synthetic.route import CAMERA_LEAD_M
+
+from finished_runs import finished_runs  # bench/
 
 COLUMNS = ("audio_terrain_r2", "audio_speed_r2", "visual_terrain_r2", "visual_speed_r2", "audio_kmeans_nmi",
            "visual_kmeans_nmi")
@@ -69,21 +64,16 @@ def factors(features: dict[str, np.ndarray], route, n_classes: int, seed: int) -
 def main(roots: list[str]) -> None:
     print("| run | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
     rows = []
-    for root in roots:
-        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
-            run = ckpt.parent.parent
-            cfg = OmegaConf.create(json.loads((run / "metrics.json").read_text())["config"])
-            dm = instantiate(cfg.data, progress=False)
-            dm.setup()
-            route = split_route(dm.scene.root, "train")
-            if route is None:
-                print(f"(skipped {run}: {dm.scene.name} is a recorded scene, it has no route)")
-                continue
-            features = encode_split(AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True), dm, "train")
-            row = factors(features, route, dm.num_classes, int(cfg.seed))
-            rows.append(row)
-            print(f"| {dm.scene.name} {dm.scene.root.name.rsplit('_', 1)[-1]} s{cfg.seed} | "
-                  + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |", flush=True)
+    for run in finished_runs(roots):
+        dm, seed = run.datamodule, int(run.cfg.seed)
+        route = split_route(dm.scene.root, "train")
+        if route is None:
+            print(f"(skipped {run.path}: {dm.scene.name} is a recorded scene, it has no route)")
+            continue
+        row = factors(run.train_features(), route, dm.num_classes, seed)
+        rows.append(row)
+        print(f"| {dm.scene.name} {dm.scene.root.name.rsplit('_', 1)[-1]} s{seed} | "
+              + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |", flush=True)
     if rows:
         print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in rows):.1f}" for c in COLUMNS) + " |")
         faster = sum(r["audio_speed_r2"] > r["audio_terrain_r2"] for r in rows)

@@ -38,11 +38,11 @@ from sklearn.base import clone
 from scipy.spatial.distance import cdist
 from sklearn.metrics import roc_auc_score
 
-from terrain.callbacks import encode_split
 from terrain.clustering import (FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi,
                                 sequence_ids, sequence_means)
 from terrain.clustering.affinity import standardise
-from terrain.models import AudioVisualVAE
+
+from finished_runs import finished_runs  # bench/
 
 RULES = ("audio", "visual", "min", "euclid", "max")
 NN_KEYS = ("audio", "visual", "image_stats")
@@ -109,31 +109,26 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
 def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None) -> None:
     baselines = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml").baselines
     rows = []
-    for root in roots:
-        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
-            run = ckpt.parent.parent
-            metrics = json.loads((run / "metrics.json").read_text())
-            cfg = OmegaConf.create(metrics["config"])
-            dm = instantiate(cfg.data, progress=False)
-            dm.setup()
-            features = encode_split(AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True), dm, "train")
-            k, y = dm.num_classes, dm.labels("train")
-            if clusterer == "run":
-                est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
-            else:
-                est = instantiate(baselines[clusterer], _convert_="all", n_clusters=k, random_state=int(cfg.seed))
-            if not isinstance(est, FeatureSwitchingClustering):  # ours_plus is a consensus of nine
-                raise SystemExit(f"merge_diagnose explains one eq. 3 fit; --clusterer {clusterer} on run {run} is a "
-                                 f"{type(est).__name__}: pass a FeatureSwitchingClustering baseline of conf/train.yaml")
-            if visual_keys:
-                est.set_params(visual_keys=visual_keys)
-            drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
-            several = drives is not None and len(np.unique(drives)) > 1
-            fitted = clone(est).fit(features, recording_ids=drives if several else None)
-            r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
-                 **diagnose(fitted, y, k, features, drives if several else None)}
-            rows.append(r)
-            print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
+    for finished in finished_runs(roots):
+        run, cfg, dm = finished.path, finished.cfg, finished.datamodule
+        features = finished.train_features()
+        k, y = dm.num_classes, dm.labels("train")
+        if clusterer == "run":
+            est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
+        else:
+            est = instantiate(baselines[clusterer], _convert_="all", n_clusters=k, random_state=int(cfg.seed))
+        if not isinstance(est, FeatureSwitchingClustering):  # ours_plus is a consensus of nine
+            raise SystemExit(f"merge_diagnose explains one eq. 3 fit; --clusterer {clusterer} on run {run} is a "
+                             f"{type(est).__name__}: pass a FeatureSwitchingClustering baseline of conf/train.yaml")
+        if visual_keys:
+            est.set_params(visual_keys=visual_keys)
+        drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
+        several = drives is not None and len(np.unique(drives)) > 1
+        fitted = clone(est).fit(features, recording_ids=drives if several else None)
+        r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
+             **diagnose(fitted, y, k, features, drives if several else None)}
+        rows.append(r)
+        print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
     cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
             + [f"nn_{key}" for key in NN_KEYS]
             + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",

@@ -10,19 +10,15 @@ per run and averaged. Use it on development scenes (e.g. scene.synthetic.seed=1)
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-from pathlib import Path
 
 import numpy as np
-from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
-from terrain.callbacks import encode_split
 from terrain.callbacks.pseudo_labels import drive_kwargs
 from terrain.clustering import ConsensusClustering, FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
-from terrain.models import AudioVisualVAE
 from terrain.report import _fmt as mean_sd
+
+from finished_runs import finished_runs  # bench/
 
 # The unstated choices of the paper's method (latent scaling before eq. 3, EM components per terrain type) and
 # the additions of ours_plus (camera-wheel lag, outlier anchoring), scored on development scenes only.
@@ -102,38 +98,32 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
     scores: dict[str, list[float]] = {name: [] for name in candidates}
     # per scene, over the runs' seeds: each candidate and the run's own logged baselines ("name@run")
     per_scene: dict[str, dict[str, list[float]]] = {}
-    for root in roots:
-        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
-            run = ckpt.parent.parent
-            metrics = json.loads((run / "metrics.json").read_text())
-            cfg = OmegaConf.create(metrics["config"])  # resolved at run time
-            dm = instantiate(cfg.data, progress=False)
-            dm.setup()
-            model = AudioVisualVAE.load_from_checkpoint(ckpt, weights_only=True)
-            features = encode_split(model, dm, "train")
-            k = dm.num_classes
-            drives = drive_kwargs(dm.splits["train"].recording_ids)  # as the run itself fits
-            row = []
-            logged = metrics["cluster"]
-            scene = per_scene.setdefault(dm.scene.name, {})
-            for key, value in logged.items():
-                if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
-                    scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
-            for name, params in candidates.items():
-                fitted = make(params, k, int(cfg.seed)).fit(features, **drives)
-                scores[name].append(nmi(dm.labels("train"), fitted.labels_))
-                scene.setdefault(name, []).append(scores[name][-1])
-                ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
-                lags = sorted({m.lag_frames_ for m in getattr(fitted, "members_", [fitted])})  # a consensus: its members'
-                structure = getattr(fitted, "structure_", {})
-                decided = (f", structure a {structure['audio']:.2f} v {structure['visual']:.2f}: "
-                           f"{fitted.deciders_}" if params.get("deciders") == "auto" else "")
-                largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
-                row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, largest {largest:.2f}, "
-                           f"visual {fitted.visual_share_:.2f}"
-                           f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided})")
-            print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
-                  flush=True)
+    for run in finished_runs(roots):
+        metrics, cfg, dm = run.metrics, run.cfg, run.datamodule
+        features = run.train_features()
+        k = dm.num_classes
+        drives = drive_kwargs(dm.splits["train"].recording_ids)  # as the run itself fits
+        row = []
+        logged = metrics["cluster"]
+        scene = per_scene.setdefault(dm.scene.name, {})
+        for key, value in logged.items():
+            if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
+                scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
+        for name, params in candidates.items():
+            fitted = make(params, k, int(cfg.seed)).fit(features, **drives)
+            scores[name].append(nmi(dm.labels("train"), fitted.labels_))
+            scene.setdefault(name, []).append(scores[name][-1])
+            ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
+            lags = sorted({m.lag_frames_ for m in getattr(fitted, "members_", [fitted])})  # a consensus: its members'
+            structure = getattr(fitted, "structure_", {})
+            decided = (f", structure a {structure['audio']:.2f} v {structure['visual']:.2f}: "
+                       f"{fitted.deciders_}" if params.get("deciders") == "auto" else "")
+            largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
+            row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, largest {largest:.2f}, "
+                       f"visual {fitted.visual_share_:.2f}"
+                       f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided})")
+        print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
+              flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")
     for name, values in scores.items():
         print(f"| {name} | {statistics.fmean(values):.1f} | {min(values):.1f} | {len(values)} |")

@@ -1,0 +1,42 @@
+"""The finished runs below some directories, as the bench/ diagnostics read them (one way for all of them)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+import terrain  # noqa: F401  (registers the configs' resolvers)
+from terrain.callbacks import encode_split
+from terrain.models import AudioVisualVAE
+
+
+@dataclass
+class FinishedRun:
+    path: Path  # the run directory
+    metrics: dict[str, Any]  # its metrics.json
+    cfg: DictConfig  # the configuration it ran with, resolved at run time
+    datamodule: Any  # its data, set up
+    checkpoint: Path  # checkpoints/representation.ckpt
+
+    def train_features(self) -> dict[str, np.ndarray]:
+        """The train split encoded by the run's AudioVisualVAE (and the frames' image statistics)."""
+        model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
+        return encode_split(model, self.datamodule, "train")
+
+
+def finished_runs(roots: list[str]) -> Iterator[FinishedRun]:
+    """Every run below ``roots`` with checkpoints/representation.ckpt and metrics.json, in path order."""
+    for root in roots:
+        for ckpt in sorted(Path(root).rglob("checkpoints/representation.ckpt")):
+            run = ckpt.parent.parent
+            metrics = json.loads((run / "metrics.json").read_text())
+            cfg = OmegaConf.create(metrics["config"])
+            dm = instantiate(cfg.data, progress=False)
+            dm.setup()
+            yield FinishedRun(run, metrics, cfg, dm, ckpt)
