@@ -5,17 +5,17 @@
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run on a
 synthetic scene, and its metrics.json), encodes the train split and rebuilds the split's route
 (terrain.synthetic.split_route: speed and terrain segments per frame). For z_audio and z_visual it prints the share
-of the latent's variance (each dimension standardised; R^2 of a least-squares fit, variance-weighted over the
-dimensions) that is explained by
+of the latent's variance (R^2 of a least-squares fit, weighted by each dimension's variance, so that a VAE's
+inactive dimensions count little) that is explained by
 
 * the terrain: one-hot class of the floor the modality senses (under the wheel for the microphone, at the image
   centre for the camera);
 * the speed: speed and speed^2 (the wheel's friction noise grows with speed and shifts up in frequency, its
   joint impacts come faster; motion blur grows with it);
 
-and the NMI of K-means (K = classes) on the latent against the terrain it senses. A latent whose speed share
-exceeds its terrain share clusters by how fast the platform was pushed: no clustering of it can find the
-terrain. Ground truth and the route are used only to score: a development tool for issue 8.
+and the NMI of K-means (K = classes; the audio_kmeans / visual_kmeans baselines' clustering of the latent) against
+the terrain it senses. A latent that follows the speed as much as the terrain can be clustered by how fast the
+platform was pushed instead. Ground truth and the route are used only to score: a development tool for issue 8.
 """
 
 from __future__ import annotations
@@ -24,12 +24,11 @@ import argparse
 import statistics
 
 import numpy as np
-from sklearn.cluster import KMeans
 from sklearn.linear_model import LinearRegression
+from sklearn.metrics import r2_score
 
-from terrain.clustering import nmi
-from terrain.clustering.affinity import standardise
-from terrain.synthetic import split_route
+from terrain.clustering import FrameClustering, nmi
+from terrain.synthetic import Route, split_route
 from terrain.synthetic.route import CAMERA_LEAD_M
 
 from finished_runs import finished_runs  # bench/
@@ -39,24 +38,29 @@ COLUMNS = ("audio_terrain_r2", "audio_speed_r2", "visual_terrain_r2", "visual_sp
 
 
 def explained(latent: np.ndarray, regressors: np.ndarray) -> float:
-    """Variance-weighted R^2 (x100) of the standardised latent on the regressors (least squares)."""
-    z = standardise(latent)
-    return 100 * float(LinearRegression().fit(regressors, z).score(regressors, z))
+    """R^2 (x100) of the latent on the regressors (least squares), weighted by each dimension's variance: a VAE's
+    inactive dimensions (collapsed onto the prior, nearly constant) count for what little they vary, not as much
+    as the active ones."""
+    fitted = LinearRegression().fit(regressors, latent).predict(regressors)
+    return 100 * float(r2_score(latent, fitted, multioutput="variance_weighted"))
 
 
-def factors(features: dict[str, np.ndarray], route, n_classes: int, seed: int) -> dict[str, float]:
+def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed: int) -> dict[str, float]:
+    """The COLUMNS of one run: each latent's variance explained by the terrain it senses and by the speed, and its
+    K-means NMI against that terrain (the audio_kmeans / visual_kmeans baselines' clustering, on the raw latent)."""
     n = len(features["audio"])
-    speed = route.frame_speed[:n]
+    if len(route.frame_speed) != n:
+        raise ValueError(f"the route has {len(route.frame_speed)} frames, the encoded split {n}: not this split's route")
     segment_class = np.array([s.cls for s in route.segments])
-    heard = segment_class[route.frame_wheel_segment[:n]]
-    seen = segment_class[route.segment_at(route.frame_wheel_m[:n] + CAMERA_LEAD_M)]
-    speed_terms = np.c_[speed, speed ** 2]
+    heard = segment_class[route.frame_wheel_segment]
+    seen = segment_class[route.segment_at(route.frame_wheel_m + CAMERA_LEAD_M)]
+    speed_terms = np.c_[route.frame_speed, route.frame_speed ** 2]
     out = {}
     for key, terrain_labels in (("audio", heard), ("visual", seen)):
         one_hot = np.eye(n_classes)[terrain_labels]
         out[f"{key}_terrain_r2"] = explained(features[key], one_hot)
         out[f"{key}_speed_r2"] = explained(features[key], speed_terms)
-        labels = KMeans(n_classes, n_init=10, random_state=seed).fit_predict(standardise(features[key]))
+        labels = FrameClustering("kmeans", [key], n_classes, random_state=seed).fit_predict(features)
         out[f"{key}_kmeans_nmi"] = nmi(terrain_labels, labels)
     return out
 
@@ -72,7 +76,8 @@ def main(roots: list[str]) -> None:
             continue
         row = factors(run.train_features(), route, dm.num_classes, seed)
         rows.append(row)
-        print(f"| {dm.scene.name} {dm.scene.root.name.rsplit('_', 1)[-1]} s{seed} | "
+        scene_seed = dm.scene.root.name.rsplit("_", 1)[-1]  # synthetic_scene_dir names end in seed<N>
+        print(f"| {dm.scene.name} {scene_seed} s{seed} | "
               + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |", flush=True)
     if rows:
         print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in rows):.1f}" for c in COLUMNS) + " |")
