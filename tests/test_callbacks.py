@@ -88,6 +88,30 @@ def test_baselines_fitted_in_threads_give_the_labels_of_one_at_a_time():
     assert len({serial.metrics[f"nmi_{name}"] for name in baselines}) > 1  # distinct fits: a swap would show
 
 
+def test_a_baseline_that_is_the_clustering_itself_is_not_fitted_again(monkeypatch):
+    """experiment=ours scores the `ours` baseline too: the same estimator, seeded alike, must reuse the run's labels
+    (one fit, not two: at 100k frames a fit is seconds of the stage), and a baseline that differs in any parameter
+    must still be fitted."""
+    from omegaconf import OmegaConf
+
+    rng = np.random.default_rng(2)
+    truth = np.repeat([0, 1, 0, 1], 30)
+    feats = {"audio": rng.normal(truth[:, None] * 4.0, 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
+    fits = []
+    original = FeatureSwitchingClustering.fit
+    monkeypatch.setattr(FeatureSwitchingClustering, "fit",
+                        lambda self, *a, **kw: fits.append(self) or original(self, *a, **kw))
+    own = FeatureSwitchingClustering(None, scale="rank", components_per_cluster=2, visual_keys=("visual",),
+                                     random_state=4)
+    same = FeatureSwitchingClustering(None, scale="rank", components_per_cluster=2, random_state=4,
+                                      visual_keys=OmegaConf.create(["visual"]))  # as a config gives it
+    other = FeatureSwitchingClustering(None, scale="rank", components_per_cluster=2, random_state=5)
+    result = cluster(feats, own, {"ours": same, "other_seed": other}, truth, 2)
+    assert len(fits) == 2 and fits[1].random_state == 5  # the clustering and the other seed's baseline
+    np.testing.assert_array_equal(result.baseline_labels["ours"], result.labels)
+    assert result.metrics["nmi_ours"] == result.metrics["nmi"]
+
+
 def test_for_scene_sizes_only_an_unset_cluster_count():
     est = FeatureSwitchingClustering(n_clusters=None, linkage="complete")
     sized = for_scene(est, 5)

@@ -25,7 +25,7 @@ hydra:
       n_startup_trials: 5
     params:
       clustering.linkage: choice(average, complete)
-      clustering.scale: choice(none, median)
+      clustering.scale: choice(none, median, rank)
       clustering.n_sequence_components: choice(4, 8, 12)
       clustering.anchor_frames: choice(0, 15, 30)
       model.representation.audio.latent_dim: choice(8, 16)

@@ -13,6 +13,7 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any, Mapping
 
 import lightning as L
@@ -122,6 +123,12 @@ def drive_kwargs(recording_ids: np.ndarray | None) -> dict:
     return {"recording_ids": recording_ids} if several else {}
 
 
+def _comparable_params(estimator: Any) -> dict:
+    """An estimator's parameters (nested ones as ``estimator__<name>``) with tuples and configs' lists alike."""
+    return {k: list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v
+            for k, v in estimator.get_params().items() if not hasattr(v, "get_params")}
+
+
 def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mapping[str, Any], truth: np.ndarray | None,
             n_classes: int, lag_ceiling_nmi: float | None = None, recording_ids: np.ndarray | None = None,
             n_jobs: int | None = None, true_lag_frames: int | None = None) -> PseudoLabels:
@@ -131,7 +138,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     convention: -1 = one per core, None = one at a time). They come after the clusterer, so that the variants
     that share its sequence EM find it in the EM memo; every fit is seeded, so the labels do not depend on it.
 
+    A baseline with the clusterer's own type and parameters is not fitted again: it gets the clusterer's labels.
+
     Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
+    the frames in the largest cluster (``largest_cluster_share``; needs no labels), the share of
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
@@ -150,7 +160,14 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     log.info("pseudo labels in %.1f s: %d clusters%s", time.perf_counter() - start, int(model.labels_.max()) + 1,
              f" from {model.n_sequences_} sequences" if hasattr(model, "n_sequences_") else "")
 
+    own_params = _comparable_params(model)
+
     def fit_baseline(name: str, baseline: Any) -> np.ndarray:
+        if type(baseline) is type(model) and _comparable_params(for_scene(baseline, n_classes)) == own_params:
+            # the run's own clustering (the `ours` baseline of an `ours` run): seeded alike, it would repeat the
+            # labels at the cost of a second fit
+            log.info("baseline %s is the clustering itself", name)
+            return np.asarray(model.labels_, dtype=np.int64)
         start = time.perf_counter()
         labels = np.asarray(for_scene(baseline, n_classes).fit_predict(features, **drives), dtype=np.int64)
         log.info("baseline %s in %.1f s", name, time.perf_counter() - start)
