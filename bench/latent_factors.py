@@ -14,8 +14,9 @@ inactive dimensions count little) that is explained by
   joint impacts come faster; motion blur grows with it);
 
 and the NMI of K-means (K = classes; the audio_kmeans / visual_kmeans baselines' clustering of the latent) against
-the terrain it senses. A latent that follows the speed as much as the terrain can be clustered by how fast the
-platform was pushed instead. Ground truth and the route are used only to score: a development tool for issue 8.
+the terrain it senses; for z_audio also that K-means' NMI against the speed (above or below the drive's median
+speed). A latent that follows the speed as much as the terrain can be clustered by how fast the platform was pushed
+instead. Ground truth and the route are used only to score: a development tool for issue 8.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from terrain.synthetic.route import CAMERA_LEAD_M
 from finished_runs import finished_runs  # bench/
 
 COLUMNS = ("audio_terrain_r2", "audio_speed_r2", "visual_terrain_r2", "visual_speed_r2", "audio_kmeans_nmi",
-           "visual_kmeans_nmi")
+           "audio_kmeans_speed_nmi", "visual_kmeans_nmi")
 
 
 def explained(latent: np.ndarray, regressors: np.ndarray) -> float:
@@ -62,6 +63,9 @@ def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed:
         out[f"{key}_speed_r2"] = explained(features[key], speed_terms)
         labels = FrameClustering("kmeans", [key], n_classes, random_state=seed).fit_predict(features)
         out[f"{key}_kmeans_nmi"] = nmi(terrain_labels, labels)
+        if key == "audio":  # does the audio's clustering split the drive into its faster and slower stretches?
+            faster = (route.frame_speed > np.median(route.frame_speed)).astype(np.int64)
+            out["audio_kmeans_speed_nmi"] = nmi(faster, labels)
     return out
 
 
