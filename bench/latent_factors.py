@@ -30,7 +30,6 @@ from sklearn.metrics import r2_score
 
 from terrain.clustering import FrameClustering, nmi
 from terrain.synthetic import Route, split_route
-from terrain.synthetic.route import CAMERA_LEAD_M
 
 from finished_runs import finished_runs  # bench/
 
@@ -54,7 +53,7 @@ def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed:
         raise ValueError(f"the route has {len(route.frame_speed)} frames, the encoded split {n}: not this split's route")
     segment_class = np.array([s.cls for s in route.segments])
     heard = segment_class[route.frame_wheel_segment]
-    seen = segment_class[route.segment_at(route.frame_wheel_m + CAMERA_LEAD_M)]
+    seen = segment_class[route.frame_camera_segment]
     speed_terms = np.c_[route.frame_speed, route.frame_speed ** 2]
     out = {}
     for key, terrain_labels in (("audio", heard), ("visual", seen)):

@@ -217,14 +217,13 @@ def test_split_route_is_the_route_the_scene_was_written_from(tiny_scene):
     import csv
 
     from terrain.synthetic import split_route
-    from terrain.synthetic.route import CAMERA_LEAD_M
 
     info = yaml.safe_load((tiny_scene / "scene.yaml").read_text())
     for split in ("train", "test"):
         with open(tiny_scene / split / "labels.csv", newline="") as f:
             written = [row["label"] for row in csv.DictReader(f)]
         route = split_route(tiny_scene, split)
-        seen = route.segment_at(route.frame_wheel_m + CAMERA_LEAD_M)
+        seen = route.frame_camera_segment
         assert len(route.frame_speed) == len(written) == info["synthetic"]["frames"][split]
         assert [info["classes"][route.segments[s].cls] for s in seen] == written
         assert len({route.segments[s].cls for s in seen}) > 1  # a route of one terrain would pass any seed

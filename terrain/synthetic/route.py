@@ -50,6 +50,11 @@ class Route:
         """Segment under the wheel at each frame (what the microphone hears; the camera sees further ahead)."""
         return self.segment_at(self.frame_wheel_m)
 
+    @property
+    def frame_camera_segment(self) -> np.ndarray:
+        """Segment at the image centre at each frame (what the camera's labels name)."""
+        return self.segment_at(self.frame_wheel_m + CAMERA_LEAD_M)
+
     def camera_lag_frames(self) -> int | None:
         """The true camera -> wheel lag: the median over frames of how many frames later the wheel reaches the
         floor seen at the image centre (frames whose floor the wheel reaches only after the route ends are left
