@@ -394,3 +394,23 @@ def test_em_fit_bound_labels_every_frame_and_changes_nothing_below_it(monkeypatc
             labels = make(max_em_frames=bound).fit(X).labels_
             np.testing.assert_array_equal(fitted_on[-1], rows)
             assert len(labels) == len(truth) and nmi(truth, labels) > 95
+
+
+def test_rank_scaling_beyond_the_table_bound_ranks_other_rows_within_its_error():
+    """A reference set of more than RANK_BINS distances: its own matrix is ranked exactly, other rows' distances
+    by the interpolated table, each within rank_error_ of its exact rank, including rows beyond the reference's
+    range (a wrong bin, end or interpolation shows as an error far above the bound)."""
+    from terrain.clustering.affinity import RANK_BINS, DistanceScale, pairwise_distances
+
+    rng = np.random.default_rng(0)
+    ref = rng.standard_normal((300, 4))  # 89,700 off-diagonal distances
+    assert 300 * 299 > RANK_BINS
+    fitted = DistanceScale("rank").fit(ref)
+    assert 0 < fitted.rank_error_ < 1e-3
+    np.testing.assert_array_equal(fitted.transform(cdist(ref, ref), same_rows=True), pairwise_distances(ref, "rank"))
+    rows = np.vstack([rng.standard_normal((50, 4)), 10 * rng.standard_normal((5, 4)), ref[:1] + 1e-9])
+    D = cdist(rows, ref)
+    exact = (np.searchsorted(fitted.sorted_, D, "left") + 1 + np.searchsorted(fitted.sorted_, D, "right")) / 2.0
+    exact /= len(fitted.sorted_)
+    assert np.abs(fitted.transform(D) - exact).max() <= fitted.rank_error_
+    assert (D > fitted.sorted_[-1]).any() and (D < fitted.sorted_[0]).any()  # both ends were exercised

@@ -16,6 +16,7 @@ from terrain.clustering._validation import as_features
 #           frames and divided by sqrt(dimensions): unit expected squared distance per modality
 SCALES = ("none", "median", "rank", "zscore")
 MATRIX_SCALES = ("none", "median", "rank")
+RANK_BINS = 2 ** 16  # of the table that ranks non-reference distances (DistanceScale): 512 KB, in cache
 
 
 def pairwise_distances(X, scale: str = "none") -> np.ndarray:
@@ -69,8 +70,15 @@ def concat_distance(za, zv, scale: str = "none") -> np.ndarray:
 
 class DistanceScale:
     """The map from raw Euclidean distances to ``scale``d ones (one of MATRIX_SCALES), fitted on the pairwise
-    distances of a reference set of rows, so that distances from any row to that set are scaled exactly as the
-    set's own matrix is by :func:`pairwise_distances` (ranks with rankdata's average for ties).
+    distances of a reference set of rows, so that distances from any row to that set are scaled as the set's own
+    matrix is by :func:`pairwise_distances` (ranks with rankdata's average for ties).
+
+    Ranks of the set's own matrix (``same_rows``), and all ranks where the set has at most RANK_BINS distances,
+    are exact. Beyond that, other distances (the join's blocks) are ranked by a table of the exact ranks at
+    RANK_BINS + 1 evenly spaced distances from the reference's smallest to its largest, linearly interpolated:
+    never further from the exact rank than ``rank_error_`` (the largest rank step between neighbouring table
+    entries; 0 where exact). A search of millions of reference distances per query made rank scaling the
+    clustering stage's cost at 100k frames (docs/BENCHMARKS.md).
 
     >>> ref = np.array([[0.0], [1.0], [3.0]])
     >>> scale = DistanceScale("median").fit(ref)
@@ -89,23 +97,44 @@ class DistanceScale:
         off = D[~np.eye(len(D), dtype=bool)]
         self.median_ = float(np.median(off)) if off.size else 0.0
         self.sorted_ = np.sort(off) if self.scale == "rank" else None
+        self.rank_error_, self.table_ranks_ = 0.0, None
+        if self.scale == "rank" and off.size > RANK_BINS and self.sorted_[-1] > self.sorted_[0]:
+            self.table_start_, self.table_stop_ = float(self.sorted_[0]), float(self.sorted_[-1])
+            self.table_step_ = (self.table_stop_ - self.table_start_) / RANK_BINS
+            self.table_ranks_ = self._exact_ranks(np.linspace(self.table_start_, self.table_stop_, RANK_BINS + 1))
+            self.rank_error_ = float(np.diff(self.table_ranks_).max())  # the exact rank is monotone in between
         return self
+
+    def _table_ranks(self, D: np.ndarray) -> np.ndarray:
+        t = (D - self.table_start_) / self.table_step_
+        i = np.clip(np.floor(t), 0, RANK_BINS - 1).astype(np.int64)
+        t -= i  # the position within bin i
+        lower = self.table_ranks_[i]
+        ranks = lower + t * (self.table_ranks_[i + 1] - lower)
+        n = len(self.sorted_)  # beyond the reference's range: the exact ranks of such values
+        ranks[D < self.table_start_] = 0.5 / n
+        ranks[D > self.table_stop_] = (2 * n + 1) / 2.0 / n
+        return ranks
+
+    def _exact_ranks(self, sorted_queries: np.ndarray) -> np.ndarray:
+        left = np.searchsorted(self.sorted_, sorted_queries, side="left")
+        right = np.searchsorted(self.sorted_, sorted_queries, side="right")
+        return (left + 1 + right) / 2.0 / len(self.sorted_)
 
     def transform(self, D: np.ndarray, same_rows: bool = False) -> np.ndarray:
         """``same_rows``: D is the reference set's own matrix, whose diagonal stays 0 (as pairwise_distances)."""
         if self.scale == "median":
             return D / self.median_ if self.median_ > 0 else D
         if self.scale == "rank" and len(self.sorted_):
-            # the queries searched in sorted order: each search starts where the last ended, in cache, instead of
-            # jumping through a reference of millions of distances (4-5x faster at 30k frames)
-            flat = np.asarray(D, dtype=np.float64).ravel()
+            D = np.asarray(D, dtype=np.float64)
+            if not same_rows and self.table_ranks_ is not None:
+                return self._table_ranks(D)
+            # the queries searched in sorted order: each search starts where the last ended, in cache
+            flat = D.ravel()
             order = np.argsort(flat)  # ties share one rank: their order does not matter
-            queries = flat[order]
-            left = np.searchsorted(self.sorted_, queries, side="left")
-            right = np.searchsorted(self.sorted_, queries, side="right")
             ranks = np.empty_like(flat)
-            ranks[order] = (left + 1 + right) / 2.0 / len(self.sorted_)
-            ranks = ranks.reshape(np.shape(D))
+            ranks[order] = self._exact_ranks(flat[order])
+            ranks = ranks.reshape(D.shape)
             if same_rows:
                 np.fill_diagonal(ranks, 0.0)
             return ranks

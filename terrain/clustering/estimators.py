@@ -69,11 +69,21 @@ class _SequenceDistance:
         self.audio = DistanceScale(scale).fit(ma[self.reference])
         self.visual = DistanceScale(scale).fit(mv[self.reference])
         self._squared_norms = [np.einsum("ij,ij->i", m, m) for m in (ma, mv)]  # for the join's blocks (below)
+        self._reference_parts = None  # kept while fit() reads them more than once (see keep_reference)
+
+    def keep_reference(self, keep: bool) -> None:
+        """Hold the reference matrices between calls (fit reads them for the share and the merge; up to
+        2 x 32 MB) or let them go."""
+        self._reference_parts = (self._scaled(self.reference, self.reference) if keep else None)
 
     def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The two scaled distances; a modality that may not decide (``deciders``) is infinitely far, so that
         the minimum, the diagnostics and the join all read the other one."""
-        da, dv = self._scaled(rows, cols)
+        if self._reference_parts is not None and np.array_equal(rows, self.reference) \
+                and np.array_equal(cols, self.reference):
+            da, dv = self._reference_parts
+        else:
+            da, dv = self._scaled(rows, cols)
         if self.deciders == "visual":
             da = np.full_like(da, np.inf)
         elif self.deciders == "audio":
@@ -353,11 +363,13 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
                                      self.switching, self.deciders_)
         self._distance = distance
+        distance.keep_reference(True)
         self.visual_share_ = distance.visual_share()
         ia = np.flatnonzero(anchors)
         labels = np.empty(len(counts), dtype=np.int64)
         labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters,
                                  self.min_cluster_share)
+        distance.keep_reference(False)
         rest = np.flatnonzero(~anchors)  # the others join the cluster they are closest to on average
         labels[rest] = join_nearest(lambda rows: distance(rows, ia), rest, labels[ia])
         self.sequence_labels_ = labels
