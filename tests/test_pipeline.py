@@ -295,3 +295,37 @@ def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
     model._trainer = SimpleNamespace(estimated_stepping_batches=float("inf"))
     with pytest.raises(ValueError, match=r"scheduler needs a fit of known, positive length; Lightning estimates inf"):
         model.configure_optimizers()
+
+
+@pytest.mark.slow
+def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, capsys):
+    """The bench/ scripts that RESULTS' tables come from read a finished run as it ran: re-encoding its train split
+    and fitting the shipped `ours` (select_variant's "rank x6", merge_diagnose's run clustering) gives the NMI and
+    sequence ceiling the run logged, and latent_factors / lag_diagnose read the run's route (a wrong split, config
+    or checkpoint in bench/finished_runs.py, or a candidate drifting from conf/clustering/ours.yaml, shows here)."""
+    import importlib
+    import re
+
+    run, _ = ours_run
+    logged = json.loads((run / "metrics.json").read_text())["cluster"]
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    importlib.import_module("select_variant").main([str(run)], only=["rank x6"])
+    line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("GHC seed"))
+    nmi_, ceiling = map(float, re.search(r"rank x6 ([\d.]+) \(ceiling ([\d.]+)", line).groups())
+    assert nmi_ == pytest.approx(logged["nmi"], abs=0.051)
+    assert ceiling == pytest.approx(logged["sequence_ceiling_nmi"], abs=0.051)
+
+    importlib.import_module("merge_diagnose").main([str(run)], "run")
+    diagnosed = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert diagnosed["nmi"] == pytest.approx(logged["nmi"], abs=1e-3)
+    assert diagnosed["ceiling"] == pytest.approx(logged["sequence_ceiling_nmi"], abs=1e-3)
+
+    importlib.import_module("latent_factors").main([str(run)])
+    row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| GHC"))
+    shares = [float(v) for v in row.strip(" |").split("|")[1:]]
+    assert len(shares) >= 4 and all(-1e-6 <= v <= 100 + 1e-6 for v in shares)
+
+    lag = importlib.import_module("lag_diagnose")
+    lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")
+    row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| GHC"))
+    assert int(row.split("|")[4]) == logged["true_lag_frames"]
