@@ -329,3 +329,15 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")
     row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| GHC"))
     assert int(row.split("|")[4]) == logged["true_lag_frames"]
+
+
+def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
+    """Scoring the train split's latents against the test split's route would pair frames with the wrong floor."""
+    from terrain.synthetic import split_route
+
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    import latent_factors
+
+    features = {"audio": np.zeros((240, 2)), "visual": np.zeros((240, 2))}
+    with pytest.raises(ValueError, match="the route has 150 frames, the encoded split 240: not this split's route"):
+        latent_factors.factors(features, split_route(tiny_scene, "test"), 4, 0)
