@@ -396,21 +396,48 @@ def test_em_fit_bound_labels_every_frame_and_changes_nothing_below_it(monkeypatc
             assert len(labels) == len(truth) and nmi(truth, labels) > 95
 
 
-def test_rank_scaling_beyond_the_table_bound_ranks_other_rows_within_its_error():
-    """A reference set of more than RANK_BINS distances: its own matrix is ranked exactly, other rows' distances
-    by the interpolated table, each within rank_error_ of its exact rank, including rows beyond the reference's
-    range (a wrong bin, end or interpolation shows as an error far above the bound)."""
+@pytest.mark.parametrize("decimals", [None, 1])  # continuous distances, and quantised ones with many ties
+def test_rank_scaling_beyond_the_table_bound_ranks_other_rows_within_its_error(decimals):
+    """A reference set of more than RANK_BINS distances: its own matrix is ranked exactly (rankdata's average for
+    ties), other rows' distances by the table of exact ranks, linearly interpolated, within rank_error_ of the
+    exact rank; beyond the reference's range exactly (a wrong bin, weight or end shows against the interpolation
+    or the exact ranks)."""
     from terrain.clustering.affinity import RANK_BINS, DistanceScale, pairwise_distances
 
     rng = np.random.default_rng(0)
     ref = rng.standard_normal((300, 4))  # 89,700 off-diagonal distances
+    if decimals is not None:
+        ref = np.round(ref[:, :2], decimals)
     assert 300 * 299 > RANK_BINS
     fitted = DistanceScale("rank").fit(ref)
-    assert 0 < fitted.rank_error_ < 1e-3
+    assert 0 < fitted.rank_error_ < (1e-3 if decimals is None else 0.05)
     np.testing.assert_array_equal(fitted.transform(cdist(ref, ref), same_rows=True), pairwise_distances(ref, "rank"))
-    rows = np.vstack([rng.standard_normal((50, 4)), 10 * rng.standard_normal((5, 4)), ref[:1] + 1e-9])
+    rows = np.vstack([rng.standard_normal((50, ref.shape[1])), 10 * rng.standard_normal((5, ref.shape[1])),
+                      ref[:1] + 1e-9])
     D = cdist(rows, ref)
     exact = (np.searchsorted(fitted.sorted_, D, "left") + 1 + np.searchsorted(fitted.sorted_, D, "right")) / 2.0
     exact /= len(fitted.sorted_)
-    assert np.abs(fitted.transform(D) - exact).max() <= fitted.rank_error_
-    assert (D > fitted.sorted_[-1]).any() and (D < fitted.sorted_[0]).any()  # both ends were exercised
+    ranks = fitted.transform(D)
+    assert np.abs(ranks - exact).max() <= fitted.rank_error_
+    inside = (D >= fitted.sorted_[0]) & (D <= fitted.sorted_[-1])
+    assert (D > fitted.sorted_[-1]).any()  # both ends exercised (quantised: duplicate rows, the smallest is 0)
+    assert (D < fitted.sorted_[0]).any() or fitted.sorted_[0] == 0
+    np.testing.assert_array_equal(ranks[~inside], exact[~inside])
+    grid = np.linspace(fitted.sorted_[0], fitted.sorted_[-1], RANK_BINS + 1)
+    np.testing.assert_allclose(ranks[inside], np.interp(D[inside], grid, fitted.table_ranks_), rtol=0, atol=1e-12)
+
+
+def test_the_anchors_matrix_is_the_reference_matrix_restricted_to_them():
+    """fit() ranks the reference's matrices once and restricts them to the anchors for the merge: that must be
+    what the anchors' own block gives (a misaligned index or a rank that depended on the block would differ)."""
+    from terrain.clustering.estimators import _SequenceDistance
+
+    rng = np.random.default_rng(1)
+    ma, mv = rng.standard_normal((400, 3)), rng.standard_normal((400, 5))
+    reference = rng.random(400) < 0.8  # ~320 sequences: ranks beyond the table bound
+    distance = _SequenceDistance(ma, mv, reference, "rank", switching=True)
+    anchors = np.flatnonzero(reference & (rng.random(400) < 0.5))
+    at = np.ix_(*2 * [np.searchsorted(distance.reference, anchors)])
+    full = distance.parts(distance.reference, distance.reference)
+    for restricted, own in zip((full[0][at], full[1][at]), distance.parts(anchors, anchors)):
+        np.testing.assert_array_equal(restricted, own)

@@ -301,8 +301,9 @@ def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
 def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, capsys):
     """The bench/ scripts that RESULTS' tables come from read a finished run as it ran: re-encoding its train split
     and fitting the shipped `ours` (select_variant's "rank x6", merge_diagnose's run clustering) gives the NMI and
-    sequence ceiling the run logged, and latent_factors / lag_diagnose read the run's route (a wrong split, config
-    or checkpoint in bench/finished_runs.py, or a candidate drifting from conf/clustering/ours.yaml, shows here)."""
+    sequence ceiling the run logged (a wrong split, config or checkpoint in bench/finished_runs.py, or a candidate
+    drifting from conf/clustering/ours.yaml, shows here). latent_factors and lag_diagnose are only run through:
+    shares in range, and the true lag of the run's own scene and split."""
     import importlib
     import re
 

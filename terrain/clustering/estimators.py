@@ -69,26 +69,21 @@ class _SequenceDistance:
         self.audio = DistanceScale(scale).fit(ma[self.reference])
         self.visual = DistanceScale(scale).fit(mv[self.reference])
         self._squared_norms = [np.einsum("ij,ij->i", m, m) for m in (ma, mv)]  # for the join's blocks (below)
-        self._reference_parts = None  # kept while fit() reads them more than once (see keep_reference)
-
-    def keep_reference(self, keep: bool) -> None:
-        """Hold the reference matrices between calls (fit reads them for the share and the merge; up to
-        2 x 32 MB) or let them go."""
-        self._reference_parts = (self._scaled(self.reference, self.reference) if keep else None)
 
     def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The two scaled distances; a modality that may not decide (``deciders``) is infinitely far, so that
         the minimum, the diagnostics and the join all read the other one."""
-        if self._reference_parts is not None and np.array_equal(rows, self.reference) \
-                and np.array_equal(cols, self.reference):
-            da, dv = self._reference_parts
-        else:
-            da, dv = self._scaled(rows, cols)
+        da, dv = self._scaled(rows, cols)
         if self.deciders == "visual":
             da = np.full_like(da, np.inf)
         elif self.deciders == "audio":
             dv = np.full_like(dv, np.inf)
         return da, dv
+
+    def combine(self, da: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """Eq. 3's minimum, or without switching sqrt(da^2 + dv^2): unscaled, the Euclidean distance over
+        [za, zv]."""
+        return np.minimum(da, dv) if self.switching else np.sqrt(da ** 2 + dv ** 2)
 
     def _scaled(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if np.array_equal(rows, cols):  # the matrix that is clustered: exact distances, zero diagonal
@@ -106,14 +101,7 @@ class _SequenceDistance:
         return out[0], out[1]
 
     def __call__(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        if not self.switching and self.scale == "none":  # one Euclidean distance over [za, zv]
-            both = np.hstack([self.ma, self.mv])
-            return cdist(both[rows], both[cols])
-        da, dv = self.parts(rows, cols)
-        return np.minimum(da, dv) if self.switching else np.sqrt(da ** 2 + dv ** 2)
-
-    def visual_share(self) -> float:
-        return visual_share(*self.parts(self.reference, self.reference))
+        return self.combine(*self.parts(rows, cols))
 
 
 def _dense(labels: np.ndarray) -> np.ndarray:
@@ -363,13 +351,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
                                      self.switching, self.deciders_)
         self._distance = distance
-        distance.keep_reference(True)
-        self.visual_share_ = distance.visual_share()
+        # the reference's matrices once, for the share and the merge (the anchors are among the reference; each
+        # entry depends on its pair alone, so the anchors' rows and columns are what distance(anchors) gives)
+        reference_parts = distance.parts(distance.reference, distance.reference)
+        self.visual_share_ = visual_share(*reference_parts)
         ia = np.flatnonzero(anchors)
+        at = np.ix_(*2 * [np.searchsorted(distance.reference, ia)])
         labels = np.empty(len(counts), dtype=np.int64)
-        labels[ia] = agglomerate(distance(ia, ia), self.n_clusters, self.linkage, counts[ia], self.max_clusters,
-                                 self.min_cluster_share)
-        distance.keep_reference(False)
+        labels[ia] = agglomerate(distance.combine(reference_parts[0][at], reference_parts[1][at]), self.n_clusters,
+                                 self.linkage, counts[ia], self.max_clusters, self.min_cluster_share)
+        del reference_parts
         rest = np.flatnonzero(~anchors)  # the others join the cluster they are closest to on average
         labels[rest] = join_nearest(lambda rows: distance(rows, ia), rest, labels[ia])
         self.sequence_labels_ = labels
