@@ -23,12 +23,14 @@ from finished_runs import finished_runs  # bench/
 # The unstated choices of the paper's method (latent scaling before eq. 3, EM components per terrain type) and
 # the additions of ours_plus (camera-wheel lag, outlier anchoring), scored on development scenes only.
 CANDIDATES = {"paper literal": {}}
-# (the shipped experiment=ours is "rank x6", conf/clustering/ours.yaml; "none x1" is ours_unscaled)
+# (the shipped experiment=ours is "median x4", conf/clustering/ours.yaml, from a4c595c to c982de0 "rank x6";
+# "none x1" is ours_unscaled)
 for scale in ("none", "median", "rank", "zscore"):
     for per in (1, 2, 3, 4, 6, 8):
         CANDIDATES[f"{scale} x{per}"] = {"scale": scale, "components_per_cluster": per, "n_init": 1 if per == 1 else 3}
 # eq. 3's minimum replaced by sqrt(Da^2 + Dv^2) (Table II's "w/o feature switching") at the chosen scale and K
 CANDIDATES["rank x6 no-switch"] = {**CANDIDATES["rank x6"], "switching": False}
+CANDIDATES["median x4 no-switch"] = {**CANDIDATES["median x4"], "switching": False}
 for scale in ("median", "zscore"):
     base = {"scale": scale, "components_per_cluster": 3, "n_init": 3, "lag_frames": "auto"}
     CANDIDATES[f"{scale} x3 lag"] = base

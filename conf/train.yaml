@@ -43,8 +43,8 @@ baselines:
   audio_visual_kmeans: {_target_: terrain.clustering.FrameClustering, method: kmeans, feature_keys: [audio, visual], n_clusters: null, random_state: "${seed}"}
   # the clustering of experiment=<name> (tests/test_configs.py checks they agree)
   ours_unscaled: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: none, components_per_cluster: 1, n_init: 1, n_clusters: null, random_state: "${seed}"}
-  ours: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: rank, components_per_cluster: 6, n_init: 3, n_clusters: null, random_state: "${seed}"}
-  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, scale: rank, components_per_cluster: 6, n_init: 3, n_clusters: null, random_state: "${seed}"}
+  ours: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, components_per_cluster: 4, n_init: 3, n_clusters: null, random_state: "${seed}"}
+  ours_no_switch: {_target_: terrain.clustering.FeatureSwitchingClustering, switching: false, scale: median, components_per_cluster: 4, n_init: 3, n_clusters: null, random_state: "${seed}"}
   ours_plus:
     _target_: terrain.clustering.ConsensusClustering
     components_per_cluster: [4, 6, 8]

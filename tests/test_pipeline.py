@@ -300,7 +300,7 @@ def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
 @pytest.mark.slow
 def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, capsys):
     """The bench/ scripts that RESULTS' tables come from read a finished run as it ran: re-encoding its train split
-    and fitting the shipped `ours` (select_variant's "rank x6", merge_diagnose's run clustering) gives the NMI and
+    and fitting the shipped `ours` (select_variant's "median x4", merge_diagnose's run clustering) gives the NMI and
     sequence ceiling the run logged (a wrong split, config or checkpoint in bench/finished_runs.py, or a candidate
     drifting from conf/clustering/ours.yaml, shows here). latent_factors and lag_diagnose are only run through:
     shares in range, and the true lag of the run's own scene and split."""
@@ -310,9 +310,9 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     run, _ = ours_run
     logged = json.loads((run / "metrics.json").read_text())["cluster"]
     monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
-    importlib.import_module("select_variant").main([str(run)], only=["rank x6"])
+    importlib.import_module("select_variant").main([str(run)], only=["median x4"])
     line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("GHC seed"))
-    nmi_, ceiling = map(float, re.search(r"rank x6 ([\d.]+) \(ceiling ([\d.]+)", line).groups())
+    nmi_, ceiling = map(float, re.search(r"median x4 ([\d.]+) \(ceiling ([\d.]+)", line).groups())
     assert nmi_ == pytest.approx(logged["nmi"], abs=0.051)
     assert ceiling == pytest.approx(logged["sequence_ceiling_nmi"], abs=0.051)
 
