@@ -1,0 +1,70 @@
+"""Pool bench/select_variant.py outputs of disjoint run sets: each candidate's mean NMI over all their runs, and
+one candidate's per-run difference from another (the paired comparison a selection rule reads).
+
+    .venv/bin/python bench/pool_select.py OUTPUT.md [OUTPUT.md ...] [--paired CANDIDATE REFERENCE]
+
+Each OUTPUT.md is the stdout of one select_variant.py command; its per-run lines ("<scene> seed <n>: <name>
+<nmi> (ceiling ...); ...") are read, so the means are of the runs' values, not of the rounded table means. A
+candidate missing from some file is left out (the pooled table needs every run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+from pathlib import Path
+
+RUN_LINE = re.compile(r"^(\S+) seed (\d+): (.*)$")
+ENTRY = re.compile(r"^(.*?) (-?[\d.]+) \(ceiling")
+
+
+def per_run(path: Path) -> dict[str, list[float]]:
+    """Candidate -> its NMI on each run of the file, in the file's run order."""
+    scores: dict[str, list[float]] = {}
+    runs = 0
+    for line in path.read_text().splitlines():
+        match = RUN_LINE.match(line.strip())
+        if not match:
+            continue
+        runs += 1
+        for entry in match.group(3).split("; "):
+            found = ENTRY.match(entry)
+            if found is None:
+                raise SystemExit(f"{path}: cannot read the entry {entry[:80]!r} of a per-run line")
+            scores.setdefault(found.group(1), []).append(float(found.group(2)))
+    if not runs:
+        raise SystemExit(f"{path}: no per-run lines ('<scene> seed <n>: ...'): not a select_variant.py output")
+    return scores
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("outputs", nargs="+", type=Path)
+    ap.add_argument("--paired", nargs=2, metavar=("CANDIDATE", "REFERENCE"))
+    args = ap.parse_args()
+    files = [per_run(p) for p in args.outputs]
+    common = [name for name in files[0] if all(name in f for f in files[1:])]
+    print("| variant | " + " | ".join(f"{p.name} ({len(next(iter(f.values())))} runs)" for p, f in
+                                       zip(args.outputs, files)) + " | pooled mean | pooled min | runs |")
+    print("|---|" + "---|" * (len(files) + 3))
+    pooled = {name: [v for f in files for v in f[name]] for name in common}
+    for name in sorted(common, key=lambda n: -statistics.fmean(pooled[n])):
+        print(f"| {name} | " + " | ".join(f"{statistics.fmean(f[name]):.1f}" for f in files)
+              + f" | {statistics.fmean(pooled[name]):.1f} | {min(pooled[name]):.1f} | {len(pooled[name])} |")
+    if args.paired:
+        candidate, reference = args.paired
+        missing = [n for n in args.paired if n not in pooled]
+        if missing:
+            raise SystemExit(f"--paired: {missing} not in every output; candidates: {common}")
+        print(f"\n{candidate} minus {reference}, per run:")
+        for path, f in zip(args.outputs + [Path("pooled")], files + [pooled]):
+            diff = [a - b for a, b in zip(f[candidate], f[reference])]
+            sd = statistics.stdev(diff) if len(diff) > 1 else float("nan")
+            print(f"- {path.name}: mean {statistics.fmean(diff):+.1f}, sd {sd:.1f}, standard error "
+                  f"{sd / len(diff) ** 0.5:.1f}; higher on {sum(d > 0 for d in diff)}, lower on "
+                  f"{sum(d < 0 for d in diff)}, equal on {sum(d == 0 for d in diff)} of {len(diff)} runs")
+
+
+if __name__ == "__main__":
+    main()

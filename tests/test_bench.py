@@ -1,0 +1,44 @@
+"""bench/pool_select.py: pooling select_variant outputs of disjoint run sets (how RESULTS pools development seeds)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import CONF
+
+sys.path.insert(0, str(Path(CONF).parent / "bench"))
+import pool_select  # noqa: E402
+
+FIRST = """SH seed 1: a 70.0 (ceiling 90.0, largest 0.5, visual 0.4); b 60.0 (ceiling 90.0, largest 0.5, visual 0.4)
+NSH seed 1: a 50.0 (ceiling 80.0, largest 0.5, visual 0.4); b 80.0 (ceiling 80.0, largest 0.5, visual 0.4)
+
+| variant | mean NMI | min | runs |
+"""
+SECOND = """GHC seed 0: a 90.0 (ceiling 95.0, visual 0.4); b 30.0 (ceiling 95.0, visual 0.4); c 1.0 (ceiling 95.0, visual 0.4)
+"""
+
+
+def test_pooled_means_are_over_the_runs_and_the_pair_is_per_run(tmp_path, monkeypatch, capsys):
+    """Three runs in two files: the pooled mean weighs runs, not files (a mean of file means would give a 70.0 /
+    b 50.0 here), a candidate missing from a file is left out, and the paired difference is run by run."""
+    (tmp_path / "one.md").write_text(FIRST)
+    (tmp_path / "two.md").write_text(SECOND)
+    monkeypatch.setattr(sys, "argv", ["pool_select", str(tmp_path / "one.md"), str(tmp_path / "two.md"),
+                                      "--paired", "a", "b"])
+    pool_select.main()
+    out = capsys.readouterr().out
+    assert "| a | 60.0 | 90.0 | 70.0 | 50.0 | 3 |" in out and "| b | 70.0 | 30.0 | 56.7 | 30.0 | 3 |" in out
+    assert "| c |" not in out
+    assert "- pooled: mean +13.3, sd 45.1, standard error 26.0; higher on 2, lower on 1, equal on 0 of 3 runs" in out
+
+
+def test_a_file_that_is_not_a_select_variant_output_is_named(tmp_path):
+    (tmp_path / "notes.md").write_text("# some notes\n| a | 1 |\n")
+    with pytest.raises(SystemExit, match=r"notes\.md: no per-run lines .*not a select_variant\.py output"):
+        pool_select.per_run(tmp_path / "notes.md")
+    (tmp_path / "cut.md").write_text("SH seed 1: a 70.0 (ceiling 90.0); b seventy\n")
+    with pytest.raises(SystemExit, match=r"cut\.md: cannot read the entry 'b seventy'"):
+        pool_select.per_run(tmp_path / "cut.md")
