@@ -78,8 +78,8 @@ class DistanceScale:
     RANK_BINS + 1 evenly spaced distances from the reference's smallest to its largest, linearly interpolated:
     never further from the exact rank than ``rank_error_`` (the largest rank step between neighbouring table
     entries, 0 where exact: ~1e-4 on bench/clustering_scale.py's latents; far outliers in the reference loosen
-    it). A search of millions of reference distances per query made rank scaling the
-    clustering stage's cost at 100k frames (docs/BENCHMARKS.md).
+    it). A search of millions of reference distances per query made rank scaling the clustering stage's cost at
+    100k frames (docs/BENCHMARKS.md).
 
     >>> ref = np.array([[0.0], [1.0], [3.0]])
     >>> scale = DistanceScale("median").fit(ref)

@@ -360,7 +360,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         labels = np.empty(len(counts), dtype=np.int64)
         labels[ia] = agglomerate(distance.combine(reference_parts[0][at], reference_parts[1][at]), self.n_clusters,
                                  self.linkage, counts[ia], self.max_clusters, self.min_cluster_share)
-        del reference_parts
+        del reference_parts  # up to 2 x 32 MB, not held through the join
         rest = np.flatnonzero(~anchors)  # the others join the cluster they are closest to on average
         labels[rest] = join_nearest(lambda rows: distance(rows, ia), rest, labels[ia])
         self.sequence_labels_ = labels
