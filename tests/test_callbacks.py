@@ -61,6 +61,23 @@ def test_cluster_logs_a_consensus_with_its_agreement_and_no_single_fit_diagnosti
     assert "wrong_merge_pairs" not in result.metrics and result.metrics["n_sequences"] == 4
 
 
+def test_cluster_logs_a_consensus_members_own_nmi():
+    """member_nmi_min/mean/max are the members' scores, not the consensus's (whether it loses to its members or
+    all of them are wrong): on this scene the members score ~43, ~2 and ~49 and the consensus 49."""
+    from terrain.clustering import ConsensusClustering
+
+    rng = np.random.default_rng(1)
+    truth = np.repeat([0, 1, 2, 1, 0, 2], 30)
+    feats = {"audio": rng.normal(truth[:, None], 0.9, (180, 2)), "visual": rng.normal(truth[:, None] * 0.8, 1, (180, 3))}
+    consensus = ConsensusClustering(FeatureSwitchingClustering(None), n_clusters=None, components_per_cluster=[1, 2, 3],
+                                    n_seeds=1, min_cluster_share=0.0)
+    result = cluster(feats, consensus, {}, truth, 3)
+    member_nmi = [nmi(truth, m.labels_) for m in for_scene(consensus, 3).fit(feats).members_]  # seeded: the same fits
+    assert min(member_nmi) < 10 < max(member_nmi) - 30  # the members differ, so the test tells them apart
+    assert [result.metrics[f"member_nmi_{s}"] for s in ("min", "mean", "max")] == pytest.approx(
+        [min(member_nmi), np.mean(member_nmi), max(member_nmi)])
+
+
 def test_baselines_fitted_in_threads_give_the_labels_of_one_at_a_time():
     """The stage fits its baselines in threads (callbacks.pseudo_labels.n_jobs): each name must get its own
     fit's labels (not a neighbour's, as a mix-up of results and names would give), identical to fitting them one

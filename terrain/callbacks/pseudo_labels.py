@@ -147,7 +147,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
     eq. 3 (``structure_audio``, ``structure_visual``), how much a consensus's members agree
-    (``consensus_agreement``), and for synthetic
+    (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` / ``_max``: whether the
+    consensus loses to its members or all of them are wrong), and for synthetic
     scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
     (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
     """
@@ -205,6 +206,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
         metrics["nmi"] = nmi(truth, result.labels)
         if result.audio_labels is not None:
             metrics["audio_sequence_nmi"] = nmi(truth, result.audio_labels)
+        if hasattr(model, "members_"):
+            member_nmi = [nmi(truth, member.labels_) for member in model.members_]
+            metrics.update(member_nmi_min=float(np.min(member_nmi)), member_nmi_mean=float(np.mean(member_nmi)),
+                           member_nmi_max=float(np.max(member_nmi)))
         if result.sequence_ids is not None:
             metrics["sequence_ceiling_nmi"] = sequence_ceiling_nmi(truth, result.sequence_ids)
         if hasattr(model, "reference_distances"):  # which modality decided the merge's wrong pairs
