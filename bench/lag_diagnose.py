@@ -7,7 +7,9 @@ metrics.json), encodes the train split and fits the clusterer (default: the ship
 estimate the lag, ``lag_frames: auto``) three times: as configured, with the lag fixed at 0 and, on synthetic
 scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, its
 gain (the agreement NMI at the estimate minus at lag 0), the true lag, and the NMI of each fit. The difference between the estimate's
-NMI and the true lag's says whether the estimator or the rest of the method is what loses.
+NMI and the true lag's says whether the estimator or the rest of the method is what loses. For a consensus it also
+prints its members' NMI at the estimate (min, mean, max): a consensus near a low maximum means every fit merged
+wrong, not the vote.
 
 Ground truth (the labels, the route) is used only to score; it is a development tool for issue 8 (use
 development scene seeds).
@@ -49,8 +51,9 @@ def with_lag(clusterer, lag: int):
 
 def main(roots: list[str], clusterer_path: Path) -> None:
     errors, rows = [], []
-    print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag "
+          "| members at the estimate (min / mean / max) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for run in finished_runs(roots):
         cfg, dm = run.cfg, run.datamodule
         features = run.train_features()
@@ -74,9 +77,12 @@ def main(roots: list[str], clusterer_path: Path) -> None:
             errors.append(estimate - true_lag)
         rows.append(scores)
         error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
+        members = [nmi(truth, m.labels_) for m in getattr(estimated, "members_", [])]
+        spread = f"{min(members):.1f} / {statistics.fmean(members):.1f} / {max(members):.1f}" if members else "–"
         print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
               f"| {estimate} | {error} | {estimated.lag_gain_:.1f} | "
-              + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |"), flush=True)
+              + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |") + f" {spread} |",
+              flush=True)
     if errors:
         print(f"\nlag error over {len(errors)} synthetic runs: mean absolute {statistics.fmean(map(abs, errors)):.1f} "
               f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}")

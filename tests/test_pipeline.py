@@ -330,6 +330,8 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")
     row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| GHC"))
     assert int(row.split("|")[4]) == logged["true_lag_frames"]
+    low, mean, high = map(float, row.split("|")[11].split("/"))  # ours_plus's nine members
+    assert 0 <= low <= mean <= high <= 100
 
 
 def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
