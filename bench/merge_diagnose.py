@@ -4,7 +4,8 @@
 
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of
-conf/train.yaml such as ``ours``, today's experiment=ours; or ``run``, the default: the run's own clustering, as
+conf/train.yaml such as ``ours``, today's experiment=ours, or the consensus ``ours_plus``, whose row is the mean
+over its members, each one eq. 3 fit; or ``run``, the default: the run's own clustering, as
 its metrics.json records it) and, on its sequences (each labelled by its majority
 ground-truth class; pairs weighted by frames x frames), prints:
 
@@ -38,7 +39,7 @@ from sklearn.base import clone
 from scipy.spatial.distance import cdist
 from sklearn.metrics import roc_auc_score
 
-from terrain.clustering import (FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi,
+from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi,
                                 sequence_ids, sequence_means)
 from terrain.clustering.affinity import standardise
 
@@ -117,16 +118,27 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
             est = instantiate(cfg.clustering, _convert_="all", n_clusters=k)
         else:
             est = instantiate(baselines[clusterer], _convert_="all", n_clusters=k, random_state=int(cfg.seed))
-        if not isinstance(est, FeatureSwitchingClustering):  # ours_plus is a consensus of nine
-            raise SystemExit(f"merge_diagnose explains one eq. 3 fit; --clusterer {clusterer} on run {run} is a "
-                             f"{type(est).__name__}: pass a FeatureSwitchingClustering baseline of conf/train.yaml")
+        consensus = isinstance(est, ConsensusClustering)
+        if not isinstance(est, FeatureSwitchingClustering) and not consensus:
+            raise SystemExit(f"merge_diagnose explains eq. 3 fits; --clusterer {clusterer} on run {run} is a "
+                             f"{type(est).__name__}: pass a FeatureSwitchingClustering baseline of conf/train.yaml "
+                             "or a consensus of them")
         if visual_keys:
-            est.set_params(visual_keys=visual_keys)
+            if consensus:
+                est.set_params(estimator=est.estimator.set_params(visual_keys=visual_keys))
+            else:
+                est.set_params(visual_keys=visual_keys)
         drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
         several = drives is not None and len(np.unique(drives)) > 1
         fitted = clone(est).fit(features, recording_ids=drives if several else None)
-        r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
-             **diagnose(fitted, y, k, features, drives if several else None)}
+        if consensus:  # each member is one eq. 3 fit: the row is their mean
+            each = [{"nmi": nmi(y, m.labels_), **diagnose(m, y, k, features, drives if several else None)}
+                    for m in fitted.members_]
+            r = {"run": f"{dm.scene.name} s{cfg.seed} ({len(each)} members; consensus {nmi(y, fitted.labels_):.1f})",
+                 **{c: statistics.fmean(x[c] for x in each) for c in each[0]}}
+        else:
+            r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
+                 **diagnose(fitted, y, k, features, drives if several else None)}
         rows.append(r)
         print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
     cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]

@@ -302,7 +302,8 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     """The bench/ scripts that RESULTS' tables come from read a finished run as it ran: re-encoding its train split
     and fitting the shipped `ours` (select_variant's "median x4", merge_diagnose's run clustering) gives the NMI and
     sequence ceiling the run logged (a wrong split, config or checkpoint in bench/finished_runs.py, or a candidate
-    drifting from conf/clustering/ours.yaml, shows here). latent_factors and lag_diagnose are only run through:
+    drifting from conf/clustering/ours.yaml, shows here), and merge_diagnose's `ours_plus` gives the logged consensus
+    and, as its members' mean, lag_diagnose's. latent_factors and lag_diagnose are otherwise only run through:
     shares in range, and the true lag of the run's own scene and split."""
     import importlib
     import re
@@ -332,6 +333,13 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     assert int(row.split("|")[4]) == logged["true_lag_frames"]
     low, mean, high = map(float, row.split("|")[11].split("/"))  # ours_plus's nine members
     assert 0 <= low <= mean <= high <= 100
+
+    # ours_plus through merge_diagnose: its consensus is the run's logged baseline, its row the members' mean
+    importlib.import_module("merge_diagnose").main([str(run)], "ours_plus")
+    members = json.loads(capsys.readouterr().out.splitlines()[0])
+    consensus = float(re.search(r"consensus ([\d.]+)\)", members["run"]).group(1))
+    assert consensus == pytest.approx(logged["nmi_ours_plus"], abs=0.051)
+    assert members["nmi"] == pytest.approx(mean, abs=0.051)
 
 
 def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
