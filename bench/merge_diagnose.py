@@ -131,11 +131,13 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
         drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
         several = drives is not None and len(np.unique(drives)) > 1
         fitted = clone(est).fit(features, recording_ids=drives if several else None)
-        if consensus:  # each member is one eq. 3 fit: the row is their mean
+        if consensus:  # each member is one eq. 3 fit: the row is their mean (of those where the value exists:
+            # a member without wrong merges has no share of them decided by vision)
             each = [{"nmi": nmi(y, m.labels_), **diagnose(m, y, k, features, drives if several else None)}
                     for m in fitted.members_]
             r = {"run": f"{dm.scene.name} s{cfg.seed} ({len(each)} members; consensus {nmi(y, fitted.labels_):.1f})",
-                 **{c: statistics.fmean(x[c] for x in each) for c in each[0]}}
+                 **{c: statistics.fmean(v) if (v := [x[c] for x in each if not np.isnan(x[c])]) else float("nan")
+                    for c in each[0]}}
         else:
             r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
                  **diagnose(fitted, y, k, features, drives if several else None)}
