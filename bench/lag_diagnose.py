@@ -8,11 +8,8 @@ estimate the lag, ``lag_frames: auto``) three times: as configured, with the lag
 scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, its
 gain (the agreement NMI at the estimate minus at lag 0), the true lag, and the NMI of each fit. The difference between the estimate's
 NMI and the true lag's says whether the estimator or the rest of the method is what loses. For a consensus it also
-prints its members' NMI at the estimate (min, mean, max): a consensus near a low maximum means every fit merged
-wrong, not the vote.
-
-Ground truth (the labels, the route) is used only to score; it is a development tool for issue 8 (use
-development scene seeds).
+prints its members' NMI at the estimate (min, mean, max): a low maximum means every fit is wrong; a consensus below
+the members' mean, that the vote lost.
 """
 
 from __future__ import annotations

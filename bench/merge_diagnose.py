@@ -5,7 +5,7 @@
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of
 conf/train.yaml such as ``ours``, today's experiment=ours, or the consensus ``ours_plus``, whose row is the mean
-over its members, each one eq. 3 fit; or ``run``, the default: the run's own clustering, as
+over its members, each one eq. 3 fit, beside the consensus's own NMI (``consensus_nmi``); or ``run``, the default: the run's own clustering, as
 its metrics.json records it) and, on its sequences (each labelled by its majority
 ground-truth class; pairs weighted by frames x frames), prints:
 
@@ -39,8 +39,8 @@ from sklearn.base import clone
 from scipy.spatial.distance import cdist
 from sklearn.metrics import roc_auc_score
 
-from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, agglomerate, merge_errors, nmi, sequence_ceiling_nmi,
-                                sequence_ids, sequence_means)
+from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, agglomerate, merge_errors, nmi,
+                                sequence_ceiling_nmi, sequence_ids, sequence_means)
 from terrain.clustering.affinity import standardise
 
 from finished_runs import finished_runs  # bench/
@@ -107,6 +107,22 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
     return out
 
 
+def member_mean(each: list[dict]) -> dict:
+    """A consensus's row: its members' mean, each member one eq. 3 fit. A share of wrong pairs decided by vision
+    is pooled over the members' wrong pairs (weighted by each member's ``wrong_*_pairs``; a member without such
+    pairs has none to share)."""
+    out = {}
+    for c in each[0]:
+        if c.endswith("_visual_share") and c != "visual_share_w":
+            pairs = np.array([x[c.replace("_visual_share", "_pairs")] for x in each])
+            share = np.array([x[c] for x in each])
+            kept = pairs > 0
+            out[c] = float((pairs[kept] * share[kept]).sum() / pairs[kept].sum()) if kept.any() else float("nan")
+        else:
+            out[c] = statistics.fmean(x[c] for x in each)
+    return out
+
+
 def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None) -> None:
     baselines = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml").baselines
     rows = []
@@ -131,19 +147,17 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
         drives = dm.splits["train"].recording_ids  # as the run's own clustering: sequences stay in a drive
         several = drives is not None and len(np.unique(drives)) > 1
         fitted = clone(est).fit(features, recording_ids=drives if several else None)
-        if consensus:  # each member is one eq. 3 fit: the row is their mean (of those where the value exists:
-            # a member without wrong merges has no share of them decided by vision)
+        if consensus:
             each = [{"nmi": nmi(y, m.labels_), **diagnose(m, y, k, features, drives if several else None)}
                     for m in fitted.members_]
-            r = {"run": f"{dm.scene.name} s{cfg.seed} ({len(each)} members; consensus {nmi(y, fitted.labels_):.1f})",
-                 **{c: statistics.fmean(v) if (v := [x[c] for x in each if not np.isnan(x[c])]) else float("nan")
-                    for c in each[0]}}
+            r = {"run": f"{dm.scene.name} s{cfg.seed} ({len(each)} members)",
+                 "consensus_nmi": nmi(y, fitted.labels_), **member_mean(each)}
         else:
             r = {"run": f"{dm.scene.name} s{cfg.seed}", "nmi": nmi(y, fitted.labels_),
                  **diagnose(fitted, y, k, features, drives if several else None)}
         rows.append(r)
         print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
-    cols = (["nmi", "ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
+    cols = (["nmi"] + (["consensus_nmi"] if any("consensus_nmi" in x for x in rows) else []) + ["ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
             + [f"nn_{key}" for key in NN_KEYS]
             + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
                "wrong_split_visual_share"])
@@ -154,6 +168,7 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
     if not rows:
         raise SystemExit(f"no runs with checkpoints/representation.ckpt below {roots}")
     # a mean over the runs where the value exists (NaN: no such pair, or more sequences than eq. 3's matrix holds)
+    rows = [{c: float("nan") for c in cols} | x for x in rows]  # consensus_nmi: only a consensus's rows have it
     mean = {c: statistics.fmean(v) if (v := [x[c] for x in rows if not np.isnan(x[c])]) else float("nan")
             for c in cols}
     missing = {c: len(rows) - sum(not np.isnan(x[c]) for x in rows) for c in cols}
@@ -167,8 +182,9 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
-    ap.add_argument("--clusterer", default="run", help="'run' (the run's own clustering) or a "
-                    "FeatureSwitchingClustering baseline of conf/train.yaml (e.g. ours: today's experiment=ours)")
+    ap.add_argument("--clusterer", default="run", help="'run' (the run's own clustering), a "
+                    "FeatureSwitchingClustering baseline of conf/train.yaml (e.g. ours: today's experiment=ours) or "
+                    "the consensus ours_plus (each member diagnosed; the row is their mean)")
     ap.add_argument("--visual-keys", nargs="+", default=None,
                     help="replace the clusterer's visual_keys (e.g. visual image_stats)")
     args = ap.parse_args()

@@ -1,4 +1,5 @@
-"""bench/pool_select.py: pooling select_variant outputs of disjoint run sets (how RESULTS pools development seeds)."""
+"""bench/pool_select.py: pooling select_variant outputs of disjoint run sets (how RESULTS pools development seeds);
+bench/merge_diagnose.py: a consensus's row from its members."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from helpers import CONF
 
 sys.path.insert(0, str(Path(CONF).parent / "bench"))
+import merge_diagnose  # noqa: E402
 import pool_select  # noqa: E402
 
 FIRST = """SH seed 1: a 70.0 (ceiling 90.0, largest 0.5, visual 0.4); b 60.0 (ceiling 90.0, largest 0.5, visual 0.4)
@@ -42,3 +44,18 @@ def test_a_file_that_is_not_a_select_variant_output_is_named(tmp_path):
     (tmp_path / "cut.md").write_text("SH seed 1: a 70.0 (ceiling 90.0); b seventy\n")
     with pytest.raises(SystemExit, match=r"cut\.md: cannot read the entry 'b seventy'"):
         pool_select.per_run(tmp_path / "cut.md")
+
+
+def test_a_consensus_row_pools_the_members_shares_over_their_wrong_pairs():
+    """merge_diagnose --clusterer ours_plus: NMIs and pair counts are the members' mean, but the share of wrong
+    merges that vision decided is pooled over the members' wrong pairs (a plain mean would give 0.5 here, and a
+    member without wrong splits would make the split share NaN)."""
+    nan = float("nan")
+    each = [{"nmi": 50.0, "visual_share_w": 0.4, "wrong_merge_pairs": 0.3, "wrong_merge_visual_share": 1.0,
+             "wrong_split_pairs": 0.0, "wrong_split_visual_share": nan},
+            {"nmi": 70.0, "visual_share_w": 0.6, "wrong_merge_pairs": 0.1, "wrong_merge_visual_share": 0.0,
+             "wrong_split_pairs": 0.2, "wrong_split_visual_share": 0.5}]
+    row = merge_diagnose.member_mean(each)
+    assert row["nmi"] == pytest.approx(60.0) and row["visual_share_w"] == pytest.approx(0.5)
+    assert row["wrong_merge_pairs"] == pytest.approx(0.2) and row["wrong_merge_visual_share"] == pytest.approx(0.75)
+    assert row["wrong_split_visual_share"] == pytest.approx(0.5)

@@ -337,8 +337,7 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     # ours_plus through merge_diagnose: its consensus is the run's logged baseline, its row the members' mean
     importlib.import_module("merge_diagnose").main([str(run)], "ours_plus")
     members = json.loads(capsys.readouterr().out.splitlines()[0])
-    consensus = float(re.search(r"consensus ([\d.]+)\)", members["run"]).group(1))
-    assert consensus == pytest.approx(logged["nmi_ours_plus"], abs=0.051)
+    assert members["consensus_nmi"] == pytest.approx(logged["nmi_ours_plus"], abs=1e-3)
     assert members["nmi"] == pytest.approx(mean, abs=0.051)
 
 

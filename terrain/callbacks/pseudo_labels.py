@@ -147,9 +147,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
     eq. 3 (``structure_audio``, ``structure_visual``), how much a consensus's members agree
-    (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` / ``_max``: whether the
-    consensus loses to its members or all of them are wrong), and for synthetic
-    scenes the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
+    (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` / ``_max``: a low maximum
+    means every fit is wrong; a consensus below the members' mean, that the vote lost), and for synthetic scenes
+    the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
     (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
     """
     n_frames = len(next(iter(features.values())))
