@@ -8,8 +8,9 @@ estimate the lag, ``lag_frames: auto``) three times: as configured, with the lag
 scenes, fixed at the route's true lag (terrain.synthetic.true_camera_lag_frames). It prints the estimate, its
 gain (the agreement NMI at the estimate minus at lag 0), the true lag, and the NMI of each fit. The difference between the estimate's
 NMI and the true lag's says whether the estimator or the rest of the method is what loses. For a consensus it also
-prints its members' NMI at the estimate (min, mean, max): a low maximum means every fit is wrong; a consensus below
-the members' mean, that the vote lost.
+prints its members' NMI at the estimate (min, mean, max) and their mean at lag 0 and at the true lag: a low maximum
+means every fit is wrong; a consensus below the members' mean, that the vote lost. An estimate at the search bound
+is refused (lag 0 applied) and marked so.
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ def with_lag(clusterer, lag: int):
 def main(roots: list[str], clusterer_path: Path) -> None:
     errors, rows = [], []
     print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag "
-          "| members at the estimate (min / mean / max) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| members at the estimate (min / mean / max) | members' mean at 0 / at the true lag |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for run in finished_runs(roots):
         cfg, dm = run.cfg, run.datamodule
         features = run.train_features()
@@ -62,24 +63,32 @@ def main(roots: list[str], clusterer_path: Path) -> None:
             clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
             if lag is not None:
                 clusterer = with_lag(clusterer, lag)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the search-bound warning: its estimate is printed
-                return clusterer.fit(features, **drives)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                fitted = clusterer.fit(features, **drives)
+            # the estimator's refusal at the search bound (lag 0 applied): marked in the table instead of warned
+            return fitted, any("search bound" in str(w.message) for w in caught)
 
-        estimated = fit(None)
+        def member_nmi(fitted) -> list[float]:
+            return [nmi(truth, m.labels_) for m in getattr(fitted, "members_", [])]
+
+        (estimated, at_search_bound), (at_zero, _) = fit(None), fit(0)
+        at_true = fit(true_lag)[0] if true_lag is not None else None
         estimate = int(estimated.lag_frames_)
-        scores = [nmi(truth, fit(0).labels_), nmi(truth, estimated.labels_)]
-        if true_lag is not None:
-            scores.append(nmi(truth, fit(true_lag).labels_))
+        scores = [nmi(truth, at_zero.labels_), nmi(truth, estimated.labels_)]
+        if at_true is not None:
+            scores.append(nmi(truth, at_true.labels_))
             errors.append(estimate - true_lag)
         rows.append(scores)
         error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
-        members = [nmi(truth, m.labels_) for m in getattr(estimated, "members_", [])]
+        members = member_nmi(estimated)
         spread = f"{min(members):.1f} / {statistics.fmean(members):.1f} / {max(members):.1f}" if members else "–"
+        others = [statistics.fmean(member_nmi(f)) for f in (at_zero, at_true) if f is not None] if members else []
         print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
-              f"| {estimate} | {error} | {estimated.lag_gain_:.1f} | "
-              + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |") + f" {spread} |",
-              flush=True)
+              f"| {estimate}{' (search bound: not applied)' if at_search_bound else ''} | {error} "
+              f"| {estimated.lag_gain_:.1f} | "
+              + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |")
+              + f" {spread} | {' / '.join(f'{m:.1f}' for m in others) or '–'} |", flush=True)
     if errors:
         print(f"\nlag error over {len(errors)} synthetic runs: mean absolute {statistics.fmean(map(abs, errors)):.1f} "
               f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}")

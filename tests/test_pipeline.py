@@ -333,6 +333,7 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     assert int(row.split("|")[4]) == logged["true_lag_frames"]
     low, mean, high = map(float, row.split("|")[11].split("/"))  # ours_plus's nine members
     assert 0 <= low <= mean <= high <= 100
+    assert all(0 <= float(m) <= 100 for m in row.split("|")[12].split("/"))  # their mean at 0 and at the true lag
 
     # ours_plus through merge_diagnose: its consensus is the run's logged baseline, its row the members' mean
     importlib.import_module("merge_diagnose").main([str(run)], "ours_plus")
