@@ -20,6 +20,7 @@ import statistics
 import warnings
 from pathlib import Path
 
+import numpy as np
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
@@ -48,7 +49,7 @@ def with_lag(clusterer, lag: int):
 
 
 def main(roots: list[str], clusterer_path: Path) -> None:
-    errors, rows = [], []
+    errors, rows, member_rows = [], [], []
     print("| scene | data | run seed | true lag | estimate | error | gain | NMI at 0 | NMI at the estimate | NMI at the true lag "
           "| members at the estimate (min / mean / max) | members' mean at 0 / at the true lag |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -78,26 +79,36 @@ def main(roots: list[str], clusterer_path: Path) -> None:
         scores = [nmi(truth, at_zero.labels_), nmi(truth, estimated.labels_)]
         if at_true is not None:
             scores.append(nmi(truth, at_true.labels_))
-            errors.append(estimate - true_lag)
+            if not at_search_bound:  # a refused estimate (0 applied) is no estimate of the lag
+                errors.append(estimate - true_lag)
         rows.append(scores)
         error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
         members = member_nmi(estimated)
         spread = f"{min(members):.1f} / {statistics.fmean(members):.1f} / {max(members):.1f}" if members else "–"
-        others = [statistics.fmean(member_nmi(f)) for f in (at_zero, at_true) if f is not None] if members else []
+        means = [statistics.fmean(member_nmi(f)) if f is not None else float("nan")
+                 for f in (at_zero, estimated, at_true)] if members else []
+        if means and at_true is not None:
+            member_rows.append(means)
         print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
               f"| {estimate}{' (search bound: not applied)' if at_search_bound else ''} | {error} "
               f"| {estimated.lag_gain_:.1f} | "
               + " | ".join(f"{s:.1f}" for s in scores) + (" | – |" if true_lag is None else " |")
-              + f" {spread} | {' / '.join(f'{m:.1f}' for m in others) or '–'} |", flush=True)
+              + f" {spread} | "
+              + (" / ".join("–" if np.isnan(m) else f"{m:.1f}" for m in (means[0], means[2])) if means else "–")
+              + " |", flush=True)
     if errors:
+        refused = sum(len(r) == 3 for r in rows) - len(errors)
         print(f"\nlag error over {len(errors)} synthetic runs: mean absolute {statistics.fmean(map(abs, errors)):.1f} "
-              f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}")
+              f"frames, median {statistics.median(errors):+.1f}, worst {max(errors, key=abs):+d}"
+              + (f" ({refused} refused at the search bound left out)" if refused else ""))
     synthetic = [r for r in rows if len(r) == 3]
+    names = ("at 0", "at the estimate", "at the true lag")
     if synthetic:
         print(f"mean NMI over the {len(synthetic)} synthetic runs: "
-              + ", ".join(f"{name} {statistics.fmean(r[i] for r in synthetic):.1f}"
-                          for i, name in enumerate(("at 0", "at the estimate", "at the true lag"))))
-
+              + ", ".join(f"{name} {statistics.fmean(r[i] for r in synthetic):.1f}" for i, name in enumerate(names)))
+    if member_rows:
+        print(f"members' mean NMI over the {len(member_rows)} synthetic runs: "
+              + ", ".join(f"{name} {statistics.fmean(r[i] for r in member_rows):.1f}" for i, name in enumerate(names)))
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()

@@ -333,7 +333,10 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     assert int(row.split("|")[4]) == logged["true_lag_frames"]
     low, mean, high = map(float, row.split("|")[11].split("/"))  # ours_plus's nine members
     assert 0 <= low <= mean <= high <= 100
-    assert all(0 <= float(m) <= 100 for m in row.split("|")[12].split("/"))  # their mean at 0 and at the true lag
+    at_zero, at_true = map(float, row.split("|")[12].split("/"))  # their mean at lag 0 and at the true lag
+    assert 0 <= at_zero <= 100 and 0 <= at_true <= 100
+    if int(row.split("|")[5].split()[0]) == 0:  # estimated (or refused) lag 0: the same fits as at lag 0
+        assert at_zero == pytest.approx(mean, abs=0.051)
 
     # ours_plus through merge_diagnose: its consensus is the run's logged baseline, its row the members' mean
     importlib.import_module("merge_diagnose").main([str(run)], "ours_plus")
