@@ -11,6 +11,9 @@ NMI and the true lag's says whether the estimator or the rest of the method is w
 prints its members' NMI at the estimate (min, mean, max) and their mean at lag 0 and at the true lag: a low maximum
 means every fit is wrong; a consensus below the members' mean, that the vote lost. An estimate at the search bound
 is refused (lag 0 applied) and marked so.
+
+Ground truth (the labels, the route) is used only to score; it is a development tool for issue 8 (use
+development scene seeds).
 """
 
 from __future__ import annotations
@@ -85,8 +88,8 @@ def main(roots: list[str], clusterer_path: Path) -> None:
         error = f"{estimate - true_lag:+d}" if true_lag is not None else "–"
         members = member_nmi(estimated)
         spread = f"{min(members):.1f} / {statistics.fmean(members):.1f} / {max(members):.1f}" if members else "–"
-        means = [statistics.fmean(member_nmi(f)) if f is not None else float("nan")
-                 for f in (at_zero, estimated, at_true)] if members else []
+        means = [statistics.fmean(member_nmi(at_zero)), statistics.fmean(members),
+                 statistics.fmean(member_nmi(at_true)) if at_true is not None else float("nan")] if members else []
         if means and at_true is not None:
             member_rows.append(means)
         print(f"| {dm.scene.name} | {dm.scene.root.name} | {cfg.seed} | {true_lag if true_lag is not None else '–'} "
@@ -109,6 +112,7 @@ def main(roots: list[str], clusterer_path: Path) -> None:
     if member_rows:
         print(f"members' mean NMI over the {len(member_rows)} synthetic runs: "
               + ", ".join(f"{name} {statistics.fmean(r[i] for r in member_rows):.1f}" for i, name in enumerate(names)))
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()

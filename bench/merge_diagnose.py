@@ -5,8 +5,8 @@
 For every run below the given directories (checkpoints/representation.ckpt of an AudioVisualVAE run and its
 metrics.json), encodes the train split, fits ``--clusterer`` (a FeatureSwitchingClustering baseline of
 conf/train.yaml such as ``ours``, today's experiment=ours, or the consensus ``ours_plus``, whose row is the mean
-over its members, each one eq. 3 fit, beside the consensus's own NMI (``consensus_nmi``); or ``run``, the default: the run's own clustering, as
-its metrics.json records it) and, on its sequences (each labelled by its majority
+over its members, each one eq. 3 fit, beside the consensus's own NMI ``consensus_nmi``; or ``run``, the default:
+the run's own clustering, as its metrics.json records it) and, on its sequences (each labelled by its majority
 ground-truth class; pairs weighted by frames x frames), prints:
 
 * how well each distance separates same-class from different-class sequence pairs (weighted ROC AUC): audio,
@@ -157,8 +157,8 @@ def main(roots: list[str], clusterer: str, visual_keys: list[str] | None = None)
                  **diagnose(fitted, y, k, features, drives if several else None)}
         rows.append(r)
         print(json.dumps({k2: (round(v, 3) if isinstance(v, float) else v) for k2, v in r.items()}), flush=True)
-    cols = (["nmi"] + (["consensus_nmi"] if any("consensus_nmi" in x for x in rows) else []) + ["ceiling"] + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES]
-            + [f"nn_{key}" for key in NN_KEYS]
+    cols = (["nmi"] + (["consensus_nmi"] if any("consensus_nmi" in x for x in rows) else []) + ["ceiling"]
+            + [f"nmi_{r}" for r in RULES] + [f"auc_{r}" for r in RULES] + [f"nn_{key}" for key in NN_KEYS]
             + ["visual_share_w", "wrong_merge_pairs", "wrong_merge_visual_share", "wrong_split_pairs",
                "wrong_split_visual_share"])
     print(f"\nclusterer {clusterer}; nmi_<rule>: the same sequences agglomerated on that distance; auc_<rule>: "

@@ -68,9 +68,10 @@ def test_cluster_logs_a_consensus_members_own_nmi():
 
     rng = np.random.default_rng(1)
     truth = np.repeat([0, 1, 2, 1, 0, 2], 30)
-    feats = {"audio": rng.normal(truth[:, None], 0.9, (180, 2)), "visual": rng.normal(truth[:, None] * 0.8, 1, (180, 3))}
-    consensus = ConsensusClustering(FeatureSwitchingClustering(None), n_clusters=None, components_per_cluster=[1, 2, 3],
-                                    n_seeds=1, min_cluster_share=0.0)
+    feats = {"audio": rng.normal(truth[:, None], 0.9, (180, 2)),
+             "visual": rng.normal(truth[:, None] * 0.8, 1, (180, 3))}
+    consensus = ConsensusClustering(FeatureSwitchingClustering(None), n_clusters=None,
+                                    components_per_cluster=[1, 2, 3], n_seeds=1, min_cluster_share=0.0)
     result = cluster(feats, consensus, {}, truth, 3)
     member_nmi = [nmi(truth, m.labels_) for m in for_scene(consensus, 3).fit(feats).members_]  # seeded: the same fits
     assert min(member_nmi) < 10 < max(member_nmi) - 30  # the members differ, so the test tells them apart
