@@ -4,6 +4,7 @@ prepares frames as training did, bad checkpoints are refused, recorded scenes ru
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -304,7 +305,8 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     sequence ceiling the run logged (a wrong split, config or checkpoint in bench/finished_runs.py, or a candidate
     drifting from conf/clustering/ours.yaml, shows here), and merge_diagnose's `ours_plus` gives the logged consensus
     and, as its members' mean, lag_diagnose's. latent_factors and lag_diagnose are otherwise only run through:
-    shares in range, and the true lag of the run's own scene and split."""
+    shares in range, and the true lag of the run's own scene and split. A lag estimate refused at the search bound
+    is marked and left out of the lag error, and merge_diagnose refuses a clusterer that is no eq. 3 fit by name."""
     import importlib
     import re
 
@@ -343,6 +345,26 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     members = json.loads(capsys.readouterr().out.splitlines()[0])
     assert members["consensus_nmi"] == pytest.approx(logged["nmi_ours_plus"], abs=1e-3)
     assert members["nmi"] == pytest.approx(mean, abs=0.051)
+
+    # an estimate refused at the search bound (lag 0 applied) is marked, and is no estimate in the lag error
+    import terrain.clustering.estimators as estimators
+    from terrain.clustering.lag import LagEstimate
+
+    def at_the_bound(audio, visual, max_lag, *args, **kwargs):
+        warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied")
+        return LagEstimate(frames=0, gain=0.0, curve=np.zeros(max_lag + 1))
+
+    monkeypatch.setattr(estimators, "estimate_lag", at_the_bound)
+    lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")
+    out = capsys.readouterr().out
+    row = next(l for l in out.splitlines() if l.startswith("| GHC"))
+    assert row.split("|")[5].strip() == "0 (search bound: not applied)"
+    assert "lag error over" not in out  # the run's only estimate was refused: no error to report
+
+    # a clusterer that is no eq. 3 fit has nothing for merge_diagnose to explain: refused with its name
+    with pytest.raises(SystemExit, match=r"merge_diagnose explains eq. 3 fits; --clusterer audio_kmeans on run "
+                                         r".* is a FrameClustering: pass a FeatureSwitchingClustering baseline"):
+        importlib.import_module("merge_diagnose").main([str(run)], "audio_kmeans")
 
 
 def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
