@@ -9,7 +9,9 @@ RUN_DIR is a finished `terrain.train` run (its metrics.json and checkpoints/pseu
 seed, every variant is fitted and tested with the same seed (same initial weights where the architecture is the
 same, same batches), so variants are compared pair by pair: the table gives each fit and, per variant, the mean,
 the spread and the paired difference from the first variant. The score is on the run's test split: choose with it
-on development runs. Runs one fit at a time in this process; nothing else should run.
+on development runs. On a synthetic scene it also gives the accuracy on the test frames whose terrain's look
+(each segment draws one of its class's looks) never appears in the train split, and on the others. Runs one fit
+at a time in this process; nothing else should run.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from terrain.callbacks import PseudoLabels
+from terrain.synthetic import looks_unseen_in_train, split_route
 from terrain.train import make_trainer, stage_seed
 
 
@@ -53,7 +56,35 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     scores = classifier.test_scores
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
-            "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s}
+            "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
+            **by_look(cfg, dm, classifier, result, scores["accuracy"])}
+
+
+def by_look(cfg, dm, classifier, result: PseudoLabels, accuracy: float) -> dict:
+    """On a synthetic scene, the test accuracy on the frames whose terrain's look the train split shows and on
+    those whose look it never shows (terrain.synthetic.looks_unseen_in_train), and the share of the latter;
+    nothing on a recorded scene."""
+    unseen = looks_unseen_in_train(dm.scene.root)
+    if unseen is None:
+        return {}
+    route = split_route(dm.scene.root, "test")
+    route_classes = np.array([route.segments[i].cls for i in route.frame_camera_segment])
+    truth = dm.labels("test")
+    if truth is None or not np.array_equal(route_classes, truth):
+        raise ValueError(f"{dm.scene.root}: the test split's labels are not its route's terrain at the image centre; "
+                         "the looks cannot be paired with its frames")
+    batches = make_trainer(cfg, "classifier", [], fitting=False).predict(classifier, datamodule=dm)
+    index = torch.cat([b["index"] for b in batches]).numpy()
+    clusters = torch.cat([b["probs"] for b in batches]).argmax(1).numpy()
+    predicted = np.empty(len(truth), dtype=np.int64)
+    predicted[index] = np.asarray(result.cluster_to_class())[clusters]
+    right = predicted == truth
+    if abs(100.0 * right.mean() - accuracy) > 0.01:  # the test loop and these predictions must be the same frames
+        raise RuntimeError(f"{dm.scene.root}: predictions give {100 * right.mean():.2f} % where the test gave "
+                           f"{accuracy:.2f} %")
+    return {"unseen_look_share": 100.0 * float(unseen.mean()),
+            "accuracy_seen_looks": 100.0 * float(right[~unseen].mean()) if (~unseen).any() else float("nan"),
+            "accuracy_unseen_looks": 100.0 * float(right[unseen].mean()) if unseen.any() else float("nan")}
 
 
 def main() -> None:
@@ -82,8 +113,9 @@ def main() -> None:
                 rows[name][seed] = fit_and_test(cfg, result, seed)
                 print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
     print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
-          + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) |")
-    print("|---|---|" + "---|" * (len(args.seeds) + 4))
+          + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) "
+          + "| test frames of looks the train split lacks: share, accuracy on the others / on them (mean) |")
+    print("|---|---|" + "---|" * (len(args.seeds) + 5))
     reference = next(iter(variants))
     for name, overrides in variants.items():
         acc = [rows[name][s]["accuracy"] for s in args.seeds]
@@ -94,7 +126,11 @@ def main() -> None:
               + f" | {np.mean(acc):.1f} ± {spread:.1f} | "
               + ("—" if name == reference else f"{np.mean(diff):+.1f} ± {dspread:.1f}")
               + f" | {np.mean([rows[name][s]['accuracy_majority_map'] for s in args.seeds]):.1f}"
-              + f" | {statistics.median(rows[name][s]['fit_s'] for s in args.seeds):.0f} |")
+              + f" | {statistics.median(rows[name][s]['fit_s'] for s in args.seeds):.0f} | "
+              + (f"{rows[name][args.seeds[0]]['unseen_look_share']:.1f} %, "
+                 + " / ".join(f"{np.mean([rows[name][s][key] for s in args.seeds]):.1f}"
+                              for key in ("accuracy_seen_looks", "accuracy_unseen_looks"))
+                 if "unseen_look_share" in rows[name][args.seeds[0]] else "–") + " |")
 
 
 if __name__ == "__main__":

@@ -229,6 +229,30 @@ def test_split_route_is_the_route_the_scene_was_written_from(tiny_scene):
         assert len({route.segments[s].cls for s in seen}) > 1  # a route of one terrain would pass any seed
 
 
+def test_test_frames_of_a_look_the_train_split_lacks_are_marked(monkeypatch, tmp_path):
+    """A test frame is "unseen" when no train frame shows its terrain in the same look: a class seen in another
+    look, a look seen under another class, or a look seen only on the train route's floor beyond the camera's last
+    frame do not count as seen (the labels name the image centre)."""
+    import terrain.synthetic.scene as scene
+    from terrain.synthetic import Route, Segment, looks_unseen_in_train
+    from terrain.synthetic.route import CAMERA_LEAD_M
+
+    def route(layout, n):  # (cls, look, metres) per segment, the image centre moving 1 m per frame
+        segments, start = [], 0.0
+        for cls, look, length in layout:
+            segments.append(Segment(cls=cls, look=look, heading_deg=0.0, start_m=start, end_m=start + length))
+            start += length
+        wheel = np.arange(n, dtype=float) + 0.5 - CAMERA_LEAD_M
+        return Route(segments, wheel, np.ones(n), wheel, np.ones(n))
+
+    routes = {"train": route([(0, 0, 2), (1, 0, 2), (0, 2, 10)], 4),  # (0, 2) lies beyond the last frame
+              "test": route([(0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1), (0, 2, 1)], 5)}
+    monkeypatch.setattr(scene, "split_route", lambda scene_dir, split: routes[split])
+    assert looks_unseen_in_train(tmp_path).tolist() == [False, True, True, False, True]
+    monkeypatch.setattr(scene, "split_route", lambda scene_dir, split: None)
+    assert looks_unseen_in_train(tmp_path) is None  # a recorded scene
+
+
 def test_true_lag_of_a_route_is_the_lead_over_the_speed():
     """At a constant speed the wheel reaches the floor seen at the image centre lead / speed later."""
     from terrain.synthetic.library import CLASS_LIBRARY

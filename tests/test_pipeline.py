@@ -367,6 +367,49 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
         importlib.import_module("merge_diagnose").main([str(run)], "audio_kmeans")
 
 
+@pytest.mark.slow
+def test_classifier_seeds_splits_the_test_accuracy_by_the_looks_the_train_split_shows(ours_run, tiny_scene, monkeypatch,
+                                                                                       capsys):
+    """bench/classifier_seeds.py on a synthetic run: the accuracy on the test frames of looks the train split lacks
+    and on the others make up the test accuracy, weighted by their shares (swapping the two masks, or pairing the
+    looks with other frames, breaks that), and the share is terrain.synthetic.looks_unseen_in_train's."""
+    import importlib
+    import sys
+
+    from terrain.synthetic import looks_unseen_in_train
+
+    run, _ = ours_run
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    monkeypatch.setattr(sys, "argv", ["classifier_seeds.py", str(run), "--seeds", "0", "--epochs", "4"])
+    importlib.import_module("classifier_seeds").main()
+    row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| config |"))
+    cells = [c.strip() for c in row.strip(" |").split("|")]
+    accuracy = float(cells[2])
+    share, rest = cells[-1].split(" %, ")
+    seen, unseen = map(float, rest.split(" / "))
+    assert float(share) == pytest.approx(100 * looks_unseen_in_train(tiny_scene).mean(), abs=0.051)
+    assert 0 < float(share) < 100  # both kinds of frame are there, so the weighting below tests something
+    assert accuracy == pytest.approx((1 - float(share) / 100) * seen + float(share) / 100 * unseen, abs=0.2)
+
+
+def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
+    """A synthetic scene whose test labels were changed after it was written: its looks cannot be paired with
+    its frames, and classifier_seeds says so instead of scoring frames against other frames' looks."""
+    from types import SimpleNamespace
+
+    from terrain.datamodules.scene import read_scene_info
+
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    import classifier_seeds
+
+    info = read_scene_info(tiny_scene)
+    written = np.array([info.classes.index(r["label"]) for r in read_csv(tiny_scene / "test" / "labels.csv")])
+    dm = SimpleNamespace(scene=info, labels=lambda split: np.roll(written, 1))  # one frame late
+    with pytest.raises(ValueError, match=r"GHC_tiny_seed0: the test split's labels are not its route's terrain at "
+                                         r"the image centre; the looks cannot be paired with its frames"):
+        classifier_seeds.by_look(None, dm, None, None, 0.0)
+
+
 def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
     """Scoring the train split's latents against the test split's route would pair frames with the wrong floor."""
     from terrain.synthetic import split_route

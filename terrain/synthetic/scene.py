@@ -137,3 +137,20 @@ def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
         return info.camera_lag_frames.get(split)
     route = split_route(scene_dir, split)
     return None if route is None else route.camera_lag_frames()
+
+
+def looks_unseen_in_train(scene_dir: str | Path) -> np.ndarray | None:
+    """Per test frame, whether the look of its terrain at the image centre (e.g. the sand linoleum, not only
+    "Linoleum") appears in no frame of the train split; None for a recorded scene.
+
+    Each segment draws one of its class's looks, so a short test split can show a look the train split never
+    does. A camera-only classifier trained on the train split has not seen those frames' appearance: its test
+    accuracy on them says how far it generalises beyond the looks it was taught (bench/classifier_seeds.py).
+    """
+    routes = {split: split_route(scene_dir, split) for split in ("train", "test")}
+    if routes["train"] is None:
+        return None
+    looks = {split: [(r.segments[i].cls, r.segments[i].look) for i in r.frame_camera_segment]
+             for split, r in routes.items()}
+    taught = set(looks["train"])
+    return np.array([key not in taught for key in looks["test"]], dtype=bool)
