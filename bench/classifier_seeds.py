@@ -10,7 +10,8 @@ seed, every variant is fitted and tested with the same seed (same initial weight
 same, same batches), so variants are compared pair by pair: the table gives each fit and, per variant, the mean,
 the spread and the paired difference from the first variant. The score is on the run's test split: choose with it
 on development runs. On a synthetic scene it also gives the accuracy on the test frames whose terrain's look
-(each segment draws one of its class's looks) never appears in the train split, and on the others. Runs one fit
+(each segment draws one of its class's looks) appears in none of the frames the classifier fits on, and on the
+others. Runs one fit
 at a time in this process; nothing else should run.
 """
 
@@ -43,6 +44,7 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     dm = instantiate(cfg.data, progress=False)
     dm.prepare_data()
     dm.setup()
+    unseen = test_looks_unseen(dm)  # before the fit: a scene whose looks cannot be paired fails at once
     L.seed_everything(stage_seed(seed, "classifier"), workers=True, verbose=False)
     dm.install_pseudo_labels(result.labels)
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
@@ -57,34 +59,40 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
-            **by_look(cfg, dm, classifier, result, scores["accuracy"])}
+            **({} if unseen is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), unseen))}
 
 
-def by_look(cfg, dm, classifier, result: PseudoLabels, accuracy: float) -> dict:
-    """On a synthetic scene, the test accuracy on the frames whose terrain's look the train split shows and on
-    those whose look it never shows (terrain.synthetic.looks_unseen_in_train), and the share of the latter;
-    nothing on a recorded scene."""
-    unseen = looks_unseen_in_train(dm.scene.root)
+def test_looks_unseen(dm) -> np.ndarray | None:
+    """On a synthetic scene, per test frame whether its terrain's look is absent from the frames the classifier
+    fits on (terrain.synthetic.looks_unseen_in_train); None on a recorded scene."""
+    unseen = looks_unseen_in_train(dm.scene.root, dm.fit_indices("classifier"))
     if unseen is None:
-        return {}
-    route = split_route(dm.scene.root, "test")
-    route_classes = np.array([route.segments[i].cls for i in route.frame_camera_segment])
+        return None
+    labels_file = dm.scene.root / "test" / "labels.csv"
     truth = dm.labels("test")
-    if truth is None or not np.array_equal(route_classes, truth):
-        raise ValueError(f"{dm.scene.root}: the test split's labels are not its route's terrain at the image centre; "
-                         "the looks cannot be paired with its frames")
-    batches = make_trainer(cfg, "classifier", [], fitting=False).predict(classifier, datamodule=dm)
-    index = torch.cat([b["index"] for b in batches]).numpy()
-    clusters = torch.cat([b["probs"] for b in batches]).argmax(1).numpy()
-    predicted = np.empty(len(truth), dtype=np.int64)
-    predicted[index] = np.asarray(result.cluster_to_class())[clusters]
+    if truth is None:
+        raise ValueError(f"{labels_file}: missing; the test split has no labels to score")
+    if not np.array_equal(split_route(dm.scene.root, "test").frame_camera_class, truth):
+        raise ValueError(f"{labels_file}: not the route's terrain at the image centre (changed after the scene was "
+                         "written?); the looks cannot be paired with its frames")
+    return unseen
+
+
+def accuracy_by_look(predictions: dict[str, np.ndarray], truth: np.ndarray, unseen: np.ndarray) -> dict:
+    """The test accuracy on the frames of looks the classifier was not taught and on the others (NaN where a
+    side has no frames), and the share of the former; ``predictions``: TerrainClassifier.test_predictions."""
+    predicted = np.full(len(truth), -1, dtype=np.int64)
+    predicted[predictions["index"]] = predictions["class"]
+    if (predicted < 0).any():
+        raise ValueError(f"the test named {int((predicted >= 0).sum())} of {len(truth)} test frames (one process "
+                         "of several?): the accuracy by look needs every frame")
     right = predicted == truth
-    if abs(100.0 * right.mean() - accuracy) > 0.01:  # the test loop and these predictions must be the same frames
-        raise RuntimeError(f"{dm.scene.root}: predictions give {100 * right.mean():.2f} % where the test gave "
-                           f"{accuracy:.2f} %")
-    return {"unseen_look_share": 100.0 * float(unseen.mean()),
-            "accuracy_seen_looks": 100.0 * float(right[~unseen].mean()) if (~unseen).any() else float("nan"),
-            "accuracy_unseen_looks": 100.0 * float(right[unseen].mean()) if unseen.any() else float("nan")}
+
+    def accuracy(frames: np.ndarray) -> float:
+        return 100.0 * float(right[frames].mean()) if frames.any() else float("nan")
+
+    return {"unseen_look_share": 100.0 * float(unseen.mean()), "accuracy_seen_looks": accuracy(~unseen),
+            "accuracy_unseen_looks": accuracy(unseen)}
 
 
 def main() -> None:
@@ -114,7 +122,7 @@ def main() -> None:
                 print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
     print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
           + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) "
-          + "| test frames of looks the train split lacks: share, accuracy on the others / on them (mean) |")
+          + "| test frames of looks the classifier was not taught: share, accuracy on the others / on them (mean) |")
     print("|---|---|" + "---|" * (len(args.seeds) + 5))
     reference = next(iter(variants))
     for name, overrides in variants.items():
@@ -128,7 +136,7 @@ def main() -> None:
               + f" | {np.mean([rows[name][s]['accuracy_majority_map'] for s in args.seeds]):.1f}"
               + f" | {statistics.median(rows[name][s]['fit_s'] for s in args.seeds):.0f} | "
               + (f"{rows[name][args.seeds[0]]['unseen_look_share']:.1f} %, "
-                 + " / ".join(f"{np.mean([rows[name][s][key] for s in args.seeds]):.1f}"
+                 + " / ".join("–" if np.isnan(m := np.mean([rows[name][s][key] for s in args.seeds])) else f"{m:.1f}"
                               for key in ("accuracy_seen_looks", "accuracy_unseen_looks"))
                  if "unseen_look_share" in rows[name][args.seeds[0]] else "–") + " |")
 

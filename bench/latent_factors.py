@@ -53,7 +53,7 @@ def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed:
         raise ValueError(f"the route has {len(route.frame_speed)} frames, the encoded split {n}: not this split's route")
     segment_class = np.array([s.cls for s in route.segments])
     heard = segment_class[route.frame_wheel_segment]
-    seen = segment_class[route.frame_camera_segment]
+    seen = route.frame_camera_class
     speed_terms = np.c_[route.frame_speed, route.frame_speed ** 2]
     out = {}
     for key, terrain_labels in (("audio", heard), ("visual", seen)):

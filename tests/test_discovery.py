@@ -230,9 +230,9 @@ def test_split_route_is_the_route_the_scene_was_written_from(tiny_scene):
 
 
 def test_test_frames_of_a_look_the_train_split_lacks_are_marked(monkeypatch, tmp_path):
-    """A test frame is "unseen" when no train frame shows its terrain in the same look: a class seen in another
-    look, a look seen under another class, or a look seen only on the train route's floor beyond the camera's last
-    frame do not count as seen (the labels name the image centre)."""
+    """A test frame is "unseen" when none of the given train frames shows its terrain in the same look: a class
+    seen in another look, a look seen under another class, a look on the train route's floor beyond the camera's
+    last frame, or one only in train frames left out (the classifier's validation block) do not count as seen."""
     import terrain.synthetic.scene as scene
     from terrain.synthetic import Route, Segment, looks_unseen_in_train
     from terrain.synthetic.route import CAMERA_LEAD_M
@@ -245,10 +245,11 @@ def test_test_frames_of_a_look_the_train_split_lacks_are_marked(monkeypatch, tmp
         wheel = np.arange(n, dtype=float) + 0.5 - CAMERA_LEAD_M
         return Route(segments, wheel, np.ones(n), wheel, np.ones(n))
 
-    routes = {"train": route([(0, 0, 2), (1, 0, 2), (0, 2, 10)], 4),  # (0, 2) lies beyond the last frame
+    routes = {"train": route([(0, 0, 2), (1, 1, 2), (0, 2, 10)], 4),  # (0, 2) lies beyond the last frame
               "test": route([(0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1), (0, 2, 1)], 5)}
     monkeypatch.setattr(scene, "split_route", lambda scene_dir, split: routes[split])
-    assert looks_unseen_in_train(tmp_path).tolist() == [False, True, True, False, True]
+    assert looks_unseen_in_train(tmp_path).tolist() == [False, True, False, True, True]
+    assert looks_unseen_in_train(tmp_path, train_frames=[0, 1]).tolist() == [False, True, True, True, True]
     monkeypatch.setattr(scene, "split_route", lambda scene_dir, split: None)
     assert looks_unseen_in_train(tmp_path) is None  # a recorded scene
 

@@ -368,11 +368,9 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
 
 
 @pytest.mark.slow
-def test_classifier_seeds_splits_the_test_accuracy_by_the_looks_the_train_split_shows(ours_run, tiny_scene, monkeypatch,
-                                                                                       capsys):
-    """bench/classifier_seeds.py on a synthetic run: the accuracy on the test frames of looks the train split lacks
-    and on the others make up the test accuracy, weighted by their shares (swapping the two masks, or pairing the
-    looks with other frames, breaks that), and the share is terrain.synthetic.looks_unseen_in_train's."""
+def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_scene, monkeypatch, capsys):
+    """bench/classifier_seeds.py on a synthetic run prints the share of test frames of looks the classifier was
+    not taught (those of the frames it fits on) and the accuracy on either side, which make up the test accuracy."""
     import importlib
     import sys
 
@@ -384,17 +382,37 @@ def test_classifier_seeds_splits_the_test_accuracy_by_the_looks_the_train_split_
     importlib.import_module("classifier_seeds").main()
     row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| config |"))
     cells = [c.strip() for c in row.strip(" |").split("|")]
-    accuracy = float(cells[2])
-    share, rest = cells[-1].split(" %, ")
-    seen, unseen = map(float, rest.split(" / "))
-    assert float(share) == pytest.approx(100 * looks_unseen_in_train(tiny_scene).mean(), abs=0.051)
-    assert 0 < float(share) < 100  # both kinds of frame are there, so the weighting below tests something
-    assert accuracy == pytest.approx((1 - float(share) / 100) * seen + float(share) / 100 * unseen, abs=0.2)
+    share, sides = cells[-1].split(" %, ")
+    seen, unseen = map(float, sides.split(" / "))
+    fitted_on = np.arange(0, 216, 3)  # debug=fast: the first 90 % of the 240 train frames, every 3rd
+    assert float(share) == pytest.approx(100 * looks_unseen_in_train(tiny_scene, fitted_on).mean(), abs=0.051)
+    assert 0 < float(share) < 100
+    assert float(cells[2]) == pytest.approx((1 - float(share) / 100) * seen + float(share) / 100 * unseen, abs=0.2)
+
+
+def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
+    """Predictions come in the test loop's order, by frame index: scored against their own frames' labels, split
+    by the look mask, and refused where a frame was not named."""
+    import sys
+
+    sys.path.insert(0, str(Path(CONF).parent / "bench"))
+    from classifier_seeds import accuracy_by_look
+
+    truth = np.array([0, 0, 1, 1, 2, 2])
+    unseen = np.array([False, False, False, True, True, True])
+    order = np.array([5, 2, 0, 4, 1, 3])  # shuffled frame indices
+    named = np.array([0, 0, 1, 0, 0, 2])[order]  # per frame: right on 0, 1, 2 and 5, wrong on 3 and 4
+    scores = accuracy_by_look({"index": order, "class": named}, truth, unseen)
+    assert scores == pytest.approx({"unseen_look_share": 50.0, "accuracy_seen_looks": 100.0,
+                                    "accuracy_unseen_looks": 100.0 / 3})
+    assert np.isnan(accuracy_by_look({"index": order, "class": named}, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
+    with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(one process of several\?\)"):
+        accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
 
 
 def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
     """A synthetic scene whose test labels were changed after it was written: its looks cannot be paired with
-    its frames, and classifier_seeds says so instead of scoring frames against other frames' looks."""
+    its frames, and classifier_seeds says so, naming the labels file, before any fit."""
     from types import SimpleNamespace
 
     from terrain.datamodules.scene import read_scene_info
@@ -404,10 +422,16 @@ def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monk
 
     info = read_scene_info(tiny_scene)
     written = np.array([info.classes.index(r["label"]) for r in read_csv(tiny_scene / "test" / "labels.csv")])
-    dm = SimpleNamespace(scene=info, labels=lambda split: np.roll(written, 1))  # one frame late
-    with pytest.raises(ValueError, match=r"GHC_tiny_seed0: the test split's labels are not its route's terrain at "
-                                         r"the image centre; the looks cannot be paired with its frames"):
-        classifier_seeds.by_look(None, dm, None, None, 0.0)
+    labels = {"test": written}
+    dm = SimpleNamespace(scene=info, labels=lambda split: labels[split], fit_indices=lambda stage: np.arange(216))
+    assert classifier_seeds.test_looks_unseen(dm).shape == written.shape  # the written labels pass
+    labels["test"] = np.roll(written, 1)  # one frame late
+    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: not the route's terrain at the image "
+                                         r"centre \(changed after the scene was written\?\)"):
+        classifier_seeds.test_looks_unseen(dm)
+    labels["test"] = None
+    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: missing; the test split has no labels"):
+        classifier_seeds.test_looks_unseen(dm)
 
 
 def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):

@@ -46,7 +46,8 @@ class TerrainClassifier(L.LightningModule):
     The test (the paper's Table III) is ``trainer.test``: torchmetrics accumulate over the test split (synced
     across DDP ranks), ``test/accuracy``, ``test/macro_f1``, ``test/nmi`` (and ``test/accuracy_majority_map``
     where that map was given) are logged, and ``test_scores`` holds those plus per-class precision / recall / F1 /
-    support and the confusion matrix, all in percent.
+    support and the confusion matrix, all in percent. ``test_predictions`` holds the class named for each test
+    frame this process saw (``index``, ``class``; under DDP its rank's share), for scores on subsets of frames.
     """
 
     stage = "classifier"  # which data.frame_stride entry the DataModule uses while this module is fitted
@@ -75,6 +76,7 @@ class TerrainClassifier(L.LightningModule):
         self.optimizer_factory = optimizer or partial(torch.optim.AdamW, lr=1e-3, weight_decay=1e-4)
         self.scheduler_factory = scheduler
         self.test_scores: dict | None = None
+        self.test_predictions: dict[str, np.ndarray] | None = None
         if cluster_to_class is not None:
             self.register_buffer("class_of_cluster", torch.tensor(list(cluster_to_class), dtype=torch.long),
                                  persistent=False)
@@ -124,12 +126,19 @@ class TerrainClassifier(L.LightningModule):
             raise RuntimeError("the test maps outputs to classes: build TerrainClassifier with class_names and "
                                "cluster_to_class (the train split's Hungarian map)")
         clusters = self(batch["image"]).argmax(1)
+        self._test_predicted.append(torch.stack([batch["index"], self.class_of_cluster[clusters]]).cpu())
         self.test_metrics.update(self.class_of_cluster[clusters], batch["label"])
         self.test_nmi.update(clusters, batch["label"])
         if hasattr(self, "test_accuracy_majority_map"):
             self.test_accuracy_majority_map.update(self.majority_class_of_cluster[clusters], batch["label"])
 
+    def on_test_epoch_start(self) -> None:
+        self._test_predicted: list[torch.Tensor] = []
+
     def on_test_epoch_end(self) -> None:
+        # the class named for each test frame this process saw (under DDP: its rank's share), by frame index
+        index, predicted = torch.cat(self._test_predicted, dim=1).numpy()
+        self.test_predictions = {"index": index, "class": predicted}
         m = {k: v.cpu() for k, v in self.test_metrics.compute().items()}
         confusion = m["confusion"].long()
         self.test_scores = {

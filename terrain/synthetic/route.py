@@ -55,6 +55,17 @@ class Route:
         """Segment at the image centre at each frame (what the camera's labels name)."""
         return self.segment_at(self.frame_wheel_m + CAMERA_LEAD_M)
 
+    @property
+    def frame_camera_class(self) -> np.ndarray:
+        """Terrain class at the image centre at each frame (the camera's label)."""
+        return np.array([self.segments[i].cls for i in self.frame_camera_segment], dtype=np.int64)
+
+    @property
+    def frame_camera_look(self) -> np.ndarray:
+        """(class, look) at the image centre at each frame, shape (n_frames, 2): which appearance the camera saw."""
+        return np.array([(self.segments[i].cls, self.segments[i].look) for i in self.frame_camera_segment],
+                        dtype=np.int64).reshape(-1, 2)
+
     def camera_lag_frames(self) -> int | None:
         """The true camera -> wheel lag: the median over frames of how many frames later the wheel reaches the
         floor seen at the image centre (frames whose floor the wheel reaches only after the route ends are left

@@ -139,18 +139,19 @@ def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
     return None if route is None else route.camera_lag_frames()
 
 
-def looks_unseen_in_train(scene_dir: str | Path) -> np.ndarray | None:
+def looks_unseen_in_train(scene_dir: str | Path, train_frames=None) -> np.ndarray | None:
     """Per test frame, whether the look of its terrain at the image centre (e.g. the sand linoleum, not only
-    "Linoleum") appears in no frame of the train split; None for a recorded scene.
+    "Linoleum") appears in none of the train frames ``train_frames`` (indices; None: all); None for a recorded
+    scene.
 
-    Each segment draws one of its class's looks, so a short test split can show a look the train split never
-    does. A camera-only classifier trained on the train split has not seen those frames' appearance: its test
-    accuracy on them says how far it generalises beyond the looks it was taught (bench/classifier_seeds.py).
+    Each segment draws one of its class's looks, so a short test split can show a look the train frames never
+    do. A camera-only classifier fitted on those frames has not seen that appearance: its test accuracy on them
+    says how far it generalises beyond the looks it was taught (bench/classifier_seeds.py passes the frames the
+    classifier fits on).
     """
     routes = {split: split_route(scene_dir, split) for split in ("train", "test")}
     if routes["train"] is None:
         return None
-    looks = {split: [(r.segments[i].cls, r.segments[i].look) for i in r.frame_camera_segment]
-             for split, r in routes.items()}
-    taught = set(looks["train"])
-    return np.array([key not in taught for key in looks["test"]], dtype=bool)
+    train = routes["train"].frame_camera_look
+    taught = set(map(tuple, train if train_frames is None else train[np.asarray(train_frames)]))
+    return np.array([tuple(key) not in taught for key in routes["test"].frame_camera_look], dtype=bool)
