@@ -67,11 +67,10 @@ def main(roots: list[str], clusterer_path: Path) -> None:
             clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
             if lag is not None:
                 clusterer = with_lag(clusterer, lag)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the refusal at the search bound is marked in the table instead
                 fitted = clusterer.fit(features, **drives)
-            # the estimator's refusal at the search bound (lag 0 applied): marked in the table instead of warned
-            return fitted, any("search bound" in str(w.message) for w in caught)
+            return fitted, bool(getattr(fitted, "lag_at_search_bound_", False))
 
         def member_nmi(fitted) -> list[float]:
             return [nmi(truth, m.labels_) for m in getattr(fitted, "members_", [])]

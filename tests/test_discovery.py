@@ -131,10 +131,16 @@ def test_a_lag_estimate_at_the_search_bound_is_not_applied():
     truth, feats = _scene_latents(lag=25)
     with pytest.warns(UserWarning, match=r"search bound \(20 frames\).*max_lag_frames"):
         est = estimate_lag(feats["audio"], feats["visual"], max_lag=20, n_clusters=3)
-    assert est.frames == 0 and est.gain == 0.0 and int(np.argmax(est.curve)) == 20
+    assert est.frames == 0 and est.gain == 0.0 and int(np.argmax(est.curve)) == 20 and est.at_search_bound
     with pytest.warns(UserWarning, match="search bound"):
         fitted = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=20).fit(feats)
-    assert fitted.lag_frames_ == 0
+    assert fitted.lag_frames_ == 0 and fitted.lag_at_search_bound_  # what lag_diagnose and the callback report
+    from terrain.callbacks.pseudo_labels import cluster
+    with pytest.warns(UserWarning, match="search bound"):
+        logged = cluster(feats, FeatureSwitchingClustering(None, scale="median", lag_frames="auto", max_lag_frames=20),
+                         {}, truth, 3).metrics
+    assert logged["lag_at_search_bound"] == 1.0 and logged["lag_frames"] == 0.0  # cluster/lag_at_search_bound
+    assert not estimate_lag(feats["audio"], feats["visual"], max_lag=40, n_clusters=3).at_search_bound
 
 
 def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
@@ -151,6 +157,11 @@ def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
     blind = ConsensusClustering(FeatureSwitchingClustering(scale="median"), 3, components_per_cluster=[1, 2],
                                 n_seeds=2, min_cluster_share=0.0).fit(feats)
     assert blind.lag_frames_ == 0 and nmi(truth, consensus.labels_) > nmi(truth, blind.labels_) + 5
+    assert not consensus.lag_at_search_bound_
+    with pytest.warns(UserWarning, match="search bound"):  # a refusal is the first member's, reported as the consensus's
+        bounded = ConsensusClustering(FeatureSwitchingClustering(scale="median", lag_frames="auto", max_lag_frames=20),
+                                      3, components_per_cluster=[1, 2], n_seeds=2, min_cluster_share=0.0).fit(feats)
+    assert bounded.lag_at_search_bound_ and {m.lag_frames_ for m in bounded.members_} == {0}
 
 
 @pytest.mark.slow

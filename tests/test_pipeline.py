@@ -4,7 +4,6 @@ prepares frames as training did, bad checkpoints are refused, recorded scenes ru
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -351,8 +350,7 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     from terrain.clustering.lag import LagEstimate
 
     def at_the_bound(audio, visual, max_lag, *args, **kwargs):
-        warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied")
-        return LagEstimate(frames=0, gain=0.0, curve=np.zeros(max_lag + 1))
+        return LagEstimate(frames=0, gain=0.0, curve=np.zeros(max_lag + 1), at_search_bound=True)
 
     monkeypatch.setattr(estimators, "estimate_lag", at_the_bound)
     lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")

@@ -190,6 +190,7 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                "largest_cluster_share": float(np.bincount(result.labels).max() / len(result.labels))}
     for key, attr in (("n_sequences", "n_sequences_"), ("switch_visual_share", "visual_share_"),
                       ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_"),
+                      ("lag_at_search_bound", "lag_at_search_bound_"),
                       ("consensus_agreement", "member_agreement_")):
         if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
             metrics[key] = float(getattr(model, attr))

@@ -79,9 +79,10 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     member_agreement_ : float
         Mean NMI between two members' labels (100 = every fit agrees; a low value says the consensus had to
         arbitrate).
-    lag_frames_, lag_gain_ : int, float
-        The camera-wheel lag the members applied and its estimate's gain (the member's attributes): with
-        ``lag_frames="auto"`` the first member estimates it and the others apply that estimate.
+    lag_frames_, lag_gain_, lag_at_search_bound_ : int, float, bool
+        The camera-wheel lag the members applied, its estimate's gain and whether the estimate was refused at the
+        search bound (the first member's attributes): with ``lag_frames="auto"`` the first member estimates it and
+        the others apply that estimate.
     deciders_, structure_ : str, dict
         The modalities that decided the members' eq. 3 and the cluster structure behind it: with
         ``deciders="auto"`` the first member measures it and the others apply its decision.
@@ -149,6 +150,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
+        self.lag_at_search_bound_ = bool(getattr(self.members_[0], "lag_at_search_bound_", False))
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
         self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
         return self._combine(recording_ids)

@@ -216,6 +216,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The lag applied (estimated when ``lag_frames="auto"``).
     lag_gain_ : float
         NMI gain of the estimated lag over none (NaN unless estimated).
+    lag_at_search_bound_ : bool
+        The estimate landed on ``max_lag_frames`` and was refused (lag 0 applied, with a warning).
     deciders_ : str
         The modalities that decided eq. 3 ("both", "audio" or "visual"; resolved when ``deciders="auto"``).
     structure_ : dict
@@ -320,12 +322,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
             za, zv = standardise(za), standardise(zv)
-        self.lag_frames_, self.lag_gain_ = self.lag_frames, float("nan")
+        self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = self.lag_frames, float("nan"), False
         if self.lag_frames == "auto":
             k = self._working_clusters()
             shortest = min(b.stop - b.start for b in blocks)
             lag = estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), k, self.random_state, blocks)
-            self.lag_frames_, self.lag_gain_ = lag.frames, lag.gain
+            self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = lag.frames, lag.gain, lag.at_search_bound
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(visual[0])])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,

@@ -25,6 +25,7 @@ class LagEstimate:
     frames: int  # audio frame t + frames belongs with camera frame t
     gain: float  # NMI at the estimate minus NMI at zero lag (x100): how much the shift improves agreement
     curve: np.ndarray  # agreement NMI for every shift 0..max_lag
+    at_search_bound: bool = False  # the best shift was max_lag: no estimate, so frames is 0 (refused)
 
 
 def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters: int,
@@ -54,7 +55,7 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
         # camera-wheel lag in the consensus"). No shift then.
         warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag "
                       "0); if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=2)
-        best = 0
+        return LagEstimate(frames=0, gain=0.0, curve=curve, at_search_bound=True)
     return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
 
 
