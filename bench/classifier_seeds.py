@@ -59,12 +59,18 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
-            **({} if unseen is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), unseen))}
+            **({} if unseen is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), *unseen))}
 
 
-def test_looks_unseen(dm) -> np.ndarray | None:
+# The labels name the segment under the image centre of the rendered strip, whose segment boundaries are slanted
+# and ragged; the route's straight boundary differs from it on 0-3 frames of a paper scene's split.
+MAX_BOUNDARY_MISMATCH = 0.01
+
+
+def test_looks_unseen(dm) -> tuple[np.ndarray, np.ndarray] | None:
     """On a synthetic scene, per test frame whether its terrain's look is absent from the frames the classifier
-    fits on (terrain.synthetic.looks_unseen_in_train); None on a recorded scene."""
+    fits on (terrain.synthetic.looks_unseen_in_train), and whether the frame is scored by look (its label is the
+    route's terrain there: not one of the few frames on a ragged segment boundary); None on a recorded scene."""
     unseen = looks_unseen_in_train(dm.scene.root, dm.fit_indices("classifier"))
     if unseen is None:
         return None
@@ -72,27 +78,33 @@ def test_looks_unseen(dm) -> np.ndarray | None:
     truth = dm.labels("test")
     if truth is None:
         raise ValueError(f"{labels_file}: missing; the test split has no labels to score")
-    if not np.array_equal(split_route(dm.scene.root, "test").frame_camera_class, truth):
-        raise ValueError(f"{labels_file}: not the route's terrain at the image centre (changed after the scene was "
-                         "written?); the looks cannot be paired with its frames")
-    return unseen
+    paired = split_route(dm.scene.root, "test").frame_camera_class == truth
+    if (~paired).mean() > MAX_BOUNDARY_MISMATCH:
+        raise ValueError(f"{labels_file}: {int((~paired).sum())} of {len(truth)} labels are not the route's terrain "
+                         "at the image centre, more than ragged segment boundaries explain (changed after the "
+                         "scene was written?); the looks cannot be paired with its frames")
+    return unseen, paired
 
 
-def accuracy_by_look(predictions: dict[str, np.ndarray], truth: np.ndarray, unseen: np.ndarray) -> dict:
+def accuracy_by_look(predictions: dict[str, np.ndarray], truth: np.ndarray, unseen: np.ndarray,
+                     paired: np.ndarray | None = None) -> dict:
     """The test accuracy on the frames of looks the classifier was not taught and on the others (NaN where a
-    side has no frames), and the share of the former; ``predictions``: TerrainClassifier.test_predictions."""
+    side has no frames), and the share of the former, over the ``paired`` frames (default: all; see
+    test_looks_unseen); ``predictions``: TerrainClassifier.test_predictions."""
     predicted = np.full(len(truth), -1, dtype=np.int64)
     predicted[predictions["index"]] = predictions["class"]
     if (predicted < 0).any():
         raise ValueError(f"the test named {int((predicted >= 0).sum())} of {len(truth)} test frames (one process "
                          "of several?): the accuracy by look needs every frame")
     right = predicted == truth
+    paired = np.ones(len(truth), dtype=bool) if paired is None else paired
 
     def accuracy(frames: np.ndarray) -> float:
         return 100.0 * float(right[frames].mean()) if frames.any() else float("nan")
 
-    return {"unseen_look_share": 100.0 * float(unseen.mean()), "accuracy_seen_looks": accuracy(~unseen),
-            "accuracy_unseen_looks": accuracy(unseen)}
+    return {"unseen_look_share": 100.0 * float(unseen[paired].mean()),
+            "accuracy_seen_looks": accuracy(~unseen & paired), "accuracy_unseen_looks": accuracy(unseen & paired),
+            "boundary_frames_left_out": int((~paired).sum())}
 
 
 def main() -> None:

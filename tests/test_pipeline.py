@@ -402,7 +402,11 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
     named = np.array([0, 0, 1, 0, 0, 2])[order]  # per frame: right on 0, 1, 2 and 5, wrong on 3 and 4
     scores = accuracy_by_look({"index": order, "class": named}, truth, unseen)
     assert scores == pytest.approx({"unseen_look_share": 50.0, "accuracy_seen_looks": 100.0,
-                                    "accuracy_unseen_looks": 100.0 / 3})
+                                    "accuracy_unseen_looks": 100.0 / 3, "boundary_frames_left_out": 0})
+    paired = np.array([True, True, True, False, True, True])  # frame 3 on a ragged boundary: scored on neither side
+    assert accuracy_by_look({"index": order, "class": named}, truth, unseen, paired) == pytest.approx(
+        {"unseen_look_share": 40.0, "accuracy_seen_looks": 100.0, "accuracy_unseen_looks": 50.0,
+         "boundary_frames_left_out": 1})
     assert np.isnan(accuracy_by_look({"index": order, "class": named}, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
     with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(one process of several\?\)"):
         accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
@@ -410,7 +414,8 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
 
 def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
     """A synthetic scene whose test labels were changed after it was written: its looks cannot be paired with
-    its frames, and classifier_seeds says so, naming the labels file, before any fit."""
+    its frames, and classifier_seeds says so, naming the labels file, before any fit. A frame or two that differ
+    (the rendered strip's ragged segment boundaries) are only left out of the scores by look."""
     from types import SimpleNamespace
 
     from terrain.datamodules.scene import read_scene_info
@@ -422,10 +427,14 @@ def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monk
     written = np.array([info.classes.index(r["label"]) for r in read_csv(tiny_scene / "test" / "labels.csv")])
     labels = {"test": written}
     dm = SimpleNamespace(scene=info, labels=lambda split: labels[split], fit_indices=lambda stage: np.arange(216))
-    assert classifier_seeds.test_looks_unseen(dm).shape == written.shape  # the written labels pass
-    labels["test"] = np.roll(written, 1)  # one frame late
-    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: not the route's terrain at the image "
-                                         r"centre \(changed after the scene was written\?\)"):
+    unseen, paired = classifier_seeds.test_looks_unseen(dm)  # the written labels pass
+    assert unseen.shape == written.shape and paired.all()
+    labels["test"] = written.copy()
+    labels["test"][0] = (written[0] + 1) % len(info.classes)  # one frame of 150: a boundary's worth
+    assert classifier_seeds.test_looks_unseen(dm)[1].tolist() == [False] + [True] * (len(written) - 1)
+    labels["test"] = np.roll(written, 1)  # one frame late: every boundary differs
+    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: \d+ of 150 labels are not the route's "
+                                         r"terrain at the image centre, more than ragged segment boundaries explain"):
         classifier_seeds.test_looks_unseen(dm)
     labels["test"] = None
     with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: missing; the test split has no labels"):
