@@ -59,6 +59,7 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
+            "recall": {name: round(c["recall"], 1) for name, c in scores["per_class"].items()},  # where the test errs
             **({} if unseen is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), *unseen))}
 
 
