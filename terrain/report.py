@@ -8,6 +8,8 @@ Tables (Markdown on stdout and in ``<out>/report.md``, CSV beside it), mean ± s
   paper's numbers.
 * Test accuracy and macro F1 per scene × method, and per-class precision / recall / F1 per scene and method
   (Table III), where runs have them.
+* Each run's own diagnostics per scene (sequence and lag ceilings, a consensus's members, which modality decided,
+  the lag), where the runs log them: whether the sequences, the merge or the lag lost.
 * ``nmi.png``: a bar chart of the total NMI per method; ``runs.csv``: one row per run (NMI, baselines, test scores).
 
 Runs that started but did not finish (run.json not ``done``: failed, killed or still running) are listed as not
@@ -39,6 +41,21 @@ PAPER_TABLE_II = {"ours": 81.0, "ours_no_switch": 50.6, "audio_em": 68.5, "visua
 PAPER_TABLE_I = {**PAPER_TABLE_II, "audio_visual_vade": 50.6}
 FEATURES = {"audio": "audio", "visual": "visual", "audio_visual": "audio-visual"}
 CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
+# What each run logs about where its own clustering loses (terrain.callbacks.pseudo_labels), in the order a reader
+# asks: are the sequences pure, could an audio-led labelling reach the camera's labels, did every fit or the vote
+# fail, which modality decided, was the lag right.
+DIAGNOSTICS = {
+    "sequence_ceiling_nmi": "sequence ceiling (each sequence named by its majority terrain)",
+    "lag_ceiling_nmi": "lag ceiling (the floor under the wheel, scored against the camera's labels)",
+    "member_nmi_min": "consensus members' NMI, lowest",
+    "member_nmi_mean": "consensus members' NMI, mean",
+    "member_nmi_max": "consensus members' NMI, highest",
+    "consensus_agreement": "agreement between two members (NMI)",
+    "switch_visual_share": "share of sequence pairs vision decides in eq. 3",
+    "lag_frames": "camera-wheel lag applied (frames)",
+    "true_lag_frames": "true camera-wheel lag (frames)",
+    "mapped_accuracy": "pseudo labels named by the Hungarian map, right (%)",
+}
 
 
 def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
@@ -136,6 +153,10 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
         t2.append([label, (f"{got:.1f}{mark}" if got is not None else "–") + f" ({PAPER_TABLE_II[name]:.1f})", "", ""])
     lines += _markdown(t2) + ["", "\\* fitted on the latents of the `ours` runs (no run of its own)."]
     tables = {"nmi": table, "ablation": t2}
+    diagnostics = _diagnostics_table(runs, scenes)
+    if diagnostics:
+        lines += ["", "## Where each run's own clustering loses (its logged diagnostics)", ""] + _markdown(diagnostics)
+        tables["diagnostics"] = diagnostics
     if totals:
         _bar_chart(totals, out_png)
     test_runs = [r for r in runs if "accuracy" in r.get("test", {})]
@@ -166,6 +187,24 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
         lines += ["", "## Runs that did not finish (run.json not done)", ""] + [
             f"- `{p}`: {(read_run(p) or {}).get('status', 'no run.json')}" for p in failed]
     return "\n".join(lines) + "\n", tables
+
+
+def _diagnostics_table(runs: list[dict], scenes: list[str]) -> list[list[str]]:
+    """(experiment, diagnostic) x scene table of the runs' own DIAGNOSTICS (mean ± std over seeds); [] if none."""
+    values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        for key in DIAGNOSTICS:
+            if key in r["cluster"]:
+                values[(r["experiment"], key)][r["scene"]].append(float(r["cluster"][key]))
+    table = [["experiment", "diagnostic", *scenes, "mean"]]
+    for exp in sorted({e for e, _ in values}):
+        for key, label in DIAGNOSTICS.items():
+            if (exp, key) in values:
+                row = values[(exp, key)]
+                means = [statistics.fmean(row[s]) for s in scenes if row.get(s)]
+                total = f"{statistics.fmean(means):.1f}" if len(means) == len(scenes) else "–"
+                table.append([exp, label, *[_fmt(row.get(s, [])) for s in scenes], total])
+    return table if len(table) > 1 else []
 
 
 def _per_scene_table(runs: list[dict], scenes: list[str], key: str) -> list[list[str]]:

@@ -53,6 +53,25 @@ def test_report_tables(tmp_path, capsys):
     assert rows[1] == f"ours,GHC,0,60.00,,50.00,70.00,60.00,75.00,{root / '0'}" and len(rows) == 4
 
 
+def test_report_tabulates_each_runs_own_diagnostics(tmp_path):
+    """The ceilings and the consensus members' scores are averaged per scene over seeds like the NMI, under the run's
+    own experiment, and a diagnostic no run logged gets no row."""
+    root = tmp_path / "multirun"
+    for num, (seed, ceiling, members) in enumerate([(0, 80.0, 50.0), (1, 90.0, 70.0)]):
+        write_run(root, num, "ours_plus", "GHC", seed, 60.0, {})
+        path = root / str(num) / "metrics.json"
+        metrics = json.loads(path.read_text())
+        metrics["cluster"].update(sequence_ceiling_nmi=ceiling, member_nmi_mean=members)
+        path.write_text(json.dumps(metrics))
+    main([str(root)])
+    text = (root / "report.md").read_text()
+    assert "## Where each run's own clustering loses (its logged diagnostics)" in text
+    assert "| ours_plus | sequence ceiling (each sequence named by its majority terrain) | 85.0 ± 7.1 | 85.0 |" in text
+    assert "| ours_plus | consensus members' NMI, mean | 60.0 ± 14.1 | 60.0 |" in text
+    assert "lag ceiling" not in text
+    assert (root / "diagnostics.csv").read_text().splitlines()[0] == "experiment,diagnostic,GHC,mean"
+
+
 def test_report_on_empty_dir(tmp_path):
     with pytest.raises(SystemExit, match=r"no finished run found \(no metrics.json\)"):
         main([str(tmp_path)])
