@@ -51,7 +51,7 @@ DIAGNOSTICS = {
     "member_nmi_mean": "consensus members' NMI, mean",
     "member_nmi_max": "consensus members' NMI, highest",
     "consensus_agreement": "agreement between two members (NMI)",
-    "switch_visual_share": "share of sequence pairs vision decides in eq. 3",
+    "switch_visual_share": "share of sequence pairs vision decides in eq. 3 (%)",
     "lag_frames": "camera-wheel lag applied (frames)",
     "true_lag_frames": "true camera-wheel lag (frames)",
     "mapped_accuracy": "pseudo labels named by the Hungarian map, right (%)",
@@ -195,7 +195,8 @@ def _diagnostics_table(runs: list[dict], scenes: list[str]) -> list[list[str]]:
     for r in runs:
         for key in DIAGNOSTICS:
             if key in r["cluster"]:
-                values[(r["experiment"], key)][r["scene"]].append(float(r["cluster"][key]))
+                scale = 100.0 if key.endswith("_share") else 1.0  # a share (0..1) in percent, as the scores
+                values[(r["experiment"], key)][r["scene"]].append(scale * float(r["cluster"][key]))
     table = [["experiment", "diagnostic", *scenes, "mean"]]
     for exp in sorted({e for e, _ in values}):
         for key, label in DIAGNOSTICS.items():

@@ -61,13 +61,14 @@ def test_report_tabulates_each_runs_own_diagnostics(tmp_path):
         write_run(root, num, "ours_plus", "GHC", seed, 60.0, {})
         path = root / str(num) / "metrics.json"
         metrics = json.loads(path.read_text())
-        metrics["cluster"].update(sequence_ceiling_nmi=ceiling, member_nmi_mean=members)
+        metrics["cluster"].update(sequence_ceiling_nmi=ceiling, member_nmi_mean=members, switch_visual_share=0.25)
         path.write_text(json.dumps(metrics))
     main([str(root)])
     text = (root / "report.md").read_text()
     assert "## Where each run's own clustering loses (its logged diagnostics)" in text
     assert "| ours_plus | sequence ceiling (each sequence named by its majority terrain) | 85.0 ± 7.1 | 85.0 |" in text
     assert "| ours_plus | consensus members' NMI, mean | 60.0 ± 14.1 | 60.0 |" in text
+    assert "| ours_plus | share of sequence pairs vision decides in eq. 3 (%) | 25.0 ± 0.0 | 25.0 |" in text
     assert "lag ceiling" not in text
     assert (root / "diagnostics.csv").read_text().splitlines()[0] == "experiment,diagnostic,GHC,mean"
 
