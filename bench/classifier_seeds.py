@@ -44,7 +44,7 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     dm = instantiate(cfg.data, progress=False)
     dm.prepare_data()
     dm.setup()
-    unseen = test_looks_unseen(dm)  # before the fit: a scene whose looks cannot be paired fails at once
+    looks = test_looks_unseen(dm)  # before the fit: a scene whose looks cannot be paired fails at once
     L.seed_everything(stage_seed(seed, "classifier"), workers=True, verbose=False)
     dm.install_pseudo_labels(result.labels)
     classifier = instantiate(cfg.model.classifier, _convert_="all", num_classes=result.n_clusters,
@@ -60,12 +60,13 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
             "recall": {name: round(c["recall"], 1) for name, c in scores["per_class"].items()},  # where the test errs
-            **({} if unseen is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), *unseen))}
+            **({} if looks is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), *looks))}
 
 
 # The labels name the segment under the image centre of the rendered strip, whose segment boundaries are slanted
-# and ragged; the route's straight boundary differs from it on 0-3 frames of a paper scene's split.
-MAX_BOUNDARY_MISMATCH = 0.01
+# and ragged; the route's straight boundary differs from it on 0-3 frames of a paper scene's split, each within a
+# frame or two of a boundary.
+BOUNDARY_FRAMES = 3
 
 
 def test_looks_unseen(dm) -> tuple[np.ndarray, np.ndarray] | None:
@@ -79,11 +80,19 @@ def test_looks_unseen(dm) -> tuple[np.ndarray, np.ndarray] | None:
     truth = dm.labels("test")
     if truth is None:
         raise ValueError(f"{labels_file}: missing; the test split has no labels to score")
-    paired = split_route(dm.scene.root, "test").frame_camera_class == truth
-    if (~paired).mean() > MAX_BOUNDARY_MISMATCH:
-        raise ValueError(f"{labels_file}: {int((~paired).sum())} of {len(truth)} labels are not the route's terrain "
-                         "at the image centre, more than ragged segment boundaries explain (changed after the "
-                         "scene was written?); the looks cannot be paired with its frames")
+    route = split_route(dm.scene.root, "test")
+    if len(truth) != len(route.frame_camera_class):
+        raise ValueError(f"{labels_file}: {len(truth)} labels for a route of {len(route.frame_camera_class)} frames; "
+                         "the looks cannot be paired with its frames")
+    paired = route.frame_camera_class == truth
+    changes = np.flatnonzero(np.diff(route.frame_camera_segment)) + 1  # first frame of each new segment
+    near = np.zeros(len(truth), dtype=bool)
+    for start in changes:
+        near[max(0, start - BOUNDARY_FRAMES):start + BOUNDARY_FRAMES] = True
+    if (~paired & ~near).any():
+        raise ValueError(f"{labels_file}: {int((~paired & ~near).sum())} labels away from any segment boundary are "
+                         "not the route's terrain at the image centre (changed after the scene was written?); the "
+                         "looks cannot be paired with its frames")
     return unseen, paired
 
 

@@ -67,8 +67,8 @@ def main(roots: list[str], clusterer_path: Path) -> None:
             clusterer = for_scene(clusterer_from(clusterer_path, int(cfg.seed)), k)
             if lag is not None:
                 clusterer = with_lag(clusterer, lag)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the refusal at the search bound is marked in the table instead
+            with warnings.catch_warnings():  # the refusal at the search bound is marked in the table instead
+                warnings.filterwarnings("ignore", message="the camera-wheel lag estimate is at the search bound")
                 fitted = clusterer.fit(features, **drives)
             return fitted, bool(getattr(fitted, "lag_at_search_bound_", False))
 

@@ -53,9 +53,11 @@ DIAGNOSTICS = {
     "consensus_agreement": "agreement between two members (NMI)",
     "switch_visual_share": "share of sequence pairs vision decides in eq. 3 (%)",
     "lag_frames": "camera-wheel lag applied (frames)",
+    "lag_at_search_bound": "lag estimate refused at the search bound, lag 0 applied (% of runs)",
     "true_lag_frames": "true camera-wheel lag (frames)",
     "mapped_accuracy": "pseudo labels named by the Hungarian map, right (%)",
 }
+PERCENT_OF_ONE = {"switch_visual_share", "lag_at_search_bound"}  # logged as 0..1, shown in percent as the scores
 
 
 def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
@@ -190,13 +192,17 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
 
 
 def _diagnostics_table(runs: list[dict], scenes: list[str]) -> list[list[str]]:
-    """(experiment, diagnostic) x scene table of the runs' own DIAGNOSTICS (mean ± std over seeds); [] if none."""
+    """(experiment, diagnostic) x scene table of the runs' own DIAGNOSTICS (mean ± std over seeds); [] if none.
+    Its columns are the scenes that have diagnostics (label-free ones exist where no NMI does), in ``scenes``'
+    order first."""
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         for key in DIAGNOSTICS:
             if key in r["cluster"]:
-                scale = 100.0 if key.endswith("_share") else 1.0  # a share (0..1) in percent, as the scores
+                scale = 100.0 if key in PERCENT_OF_ONE else 1.0
                 values[(r["experiment"], key)][r["scene"]].append(scale * float(r["cluster"][key]))
+    found = {s for row in values.values() for s in row}
+    scenes = [s for s in scenes if s in found] + sorted(found - set(scenes))
     table = [["experiment", "diagnostic", *scenes, "mean"]]
     for exp in sorted({e for e, _ in values}):
         for key, label in DIAGNOSTICS.items():

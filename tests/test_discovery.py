@@ -140,6 +140,8 @@ def test_a_lag_estimate_at_the_search_bound_is_not_applied():
         logged = cluster(feats, FeatureSwitchingClustering(None, scale="median", lag_frames="auto", max_lag_frames=20),
                          {}, truth, 3).metrics
     assert logged["lag_at_search_bound"] == 1.0 and logged["lag_frames"] == 0.0  # cluster/lag_at_search_bound
+    fixed = cluster(feats, FeatureSwitchingClustering(None, scale="median", lag_frames=0), {}, truth, 3).metrics
+    assert "lag_at_search_bound" not in fixed and "lag_gain" not in fixed  # no estimate: nothing refused
     assert not estimate_lag(feats["audio"], feats["visual"], max_lag=40, n_clusters=3).at_search_bound
 
 

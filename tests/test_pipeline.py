@@ -414,8 +414,8 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
 
 def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
     """A synthetic scene whose test labels were changed after it was written: its looks cannot be paired with
-    its frames, and classifier_seeds says so, naming the labels file, before any fit. A frame or two that differ
-    (the rendered strip's ragged segment boundaries) are only left out of the scores by look."""
+    its frames, and classifier_seeds says so, naming the labels file, before any fit. A frame that differs next to a
+    segment boundary (the rendered strip's ragged boundaries) is only left out of the scores by look."""
     from types import SimpleNamespace
 
     from terrain.datamodules.scene import read_scene_info
@@ -429,12 +429,15 @@ def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monk
     dm = SimpleNamespace(scene=info, labels=lambda split: labels[split], fit_indices=lambda stage: np.arange(216))
     unseen, paired = classifier_seeds.test_looks_unseen(dm)  # the written labels pass
     assert unseen.shape == written.shape and paired.all()
+    boundary = int(np.flatnonzero(np.diff(written))[0]) + 1  # the first frame of the second segment
     labels["test"] = written.copy()
-    labels["test"][0] = (written[0] + 1) % len(info.classes)  # one frame of 150: a boundary's worth
-    assert classifier_seeds.test_looks_unseen(dm)[1].tolist() == [False] + [True] * (len(written) - 1)
-    labels["test"] = np.roll(written, 1)  # one frame late: every boundary differs
-    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: \d+ of 150 labels are not the route's "
-                                         r"terrain at the image centre, more than ragged segment boundaries explain"):
+    labels["test"][boundary] = written[boundary - 1]  # the ragged boundary one frame later: left out of the scores
+    assert np.flatnonzero(~classifier_seeds.test_looks_unseen(dm)[1]).tolist() == [boundary]
+    labels["test"] = written.copy()
+    middle = boundary // 2  # well inside the first segment
+    labels["test"][middle] = (written[middle] + 1) % len(info.classes)  # one label edited away from any boundary
+    with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: 1 labels away from any segment boundary "
+                                         r"are not the route's terrain at the image centre \(changed after"):
         classifier_seeds.test_looks_unseen(dm)
     labels["test"] = None
     with pytest.raises(ValueError, match=r"GHC_tiny_seed0/test/labels.csv: missing; the test split has no labels"):

@@ -73,6 +73,23 @@ def test_report_tabulates_each_runs_own_diagnostics(tmp_path):
     assert (root / "diagnostics.csv").read_text().splitlines()[0] == "experiment,diagnostic,GHC,mean"
 
 
+def test_report_tabulates_the_label_free_diagnostics_of_runs_without_labels(tmp_path):
+    """Runs on the user's own recordings have no NMI but still log their lag and members' agreement: the table
+    keeps their scenes (a report of them once crashed on an empty scene list) and a refusal counts in percent."""
+    root = tmp_path / "multirun"
+    for num, (refused, lag) in enumerate([(1.0, 0.0), (0.0, 20.0)]):
+        run = root / str(num)
+        (run / ".hydra").mkdir(parents=True)
+        (run / "metrics.json").write_text(json.dumps({
+            "experiment": "ours_plus", "scene": "Hallway", "seed": num,
+            "cluster": {"lag_frames": lag, "lag_at_search_bound": refused, "consensus_agreement": 70.0}}))
+    main([str(root)])
+    text = (root / "report.md").read_text()
+    assert "| experiment | diagnostic | Hallway | mean |" in text
+    assert "| ours_plus | lag estimate refused at the search bound, lag 0 applied (% of runs) | 50.0 ± 70.7 | 50.0 |" in text
+    assert "| ours_plus | camera-wheel lag applied (frames) | 10.0 ± 14.1 | 10.0 |" in text
+
+
 def test_report_on_empty_dir(tmp_path):
     with pytest.raises(SystemExit, match=r"no finished run found \(no metrics.json\)"):
         main([str(tmp_path)])

@@ -194,6 +194,8 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                       ("consensus_agreement", "member_agreement_")):
         if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
             metrics[key] = float(getattr(model, attr))
+    if "lag_gain" not in metrics:  # no lag estimated (a fixed lag_frames): nothing was refused either
+        metrics.pop("lag_at_search_bound", None)
     for modality, value in getattr(model, "structure_", {}).items():  # deciders="auto": why eq. 3 read what it read
         if np.isfinite(value):
             metrics[f"structure_{modality}"] = float(value)

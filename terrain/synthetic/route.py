@@ -58,7 +58,7 @@ class Route:
     @property
     def frame_camera_class(self) -> np.ndarray:
         """Terrain class at the image centre at each frame (the camera's label)."""
-        return np.array([self.segments[i].cls for i in self.frame_camera_segment], dtype=np.int64)
+        return self.frame_camera_look[:, 0]
 
     @property
     def frame_camera_look(self) -> np.ndarray:
