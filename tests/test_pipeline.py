@@ -205,9 +205,12 @@ def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
     truth = torch.tensor([0, 0, 1, 1, 1, 0])
     logits = torch.tensor([[2.0, 0], [2, 0], [0, 2], [2, 0], [0, 2], [0, 2]])
     model.forward = lambda images: logits
-    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth, "index": torch.arange(6)}, 0)
     model.on_test_epoch_end()
     pred = logits.argmax(1).numpy()
+    # each frame's named class, by index, for scores on subsets of frames (classifier_seeds' accuracy by look)
+    assert model.test_predictions["index"].tolist() == list(range(6))
+    assert model.test_predictions["class"].tolist() == pred.tolist()  # cluster_to_class is the identity here
     assert model.test_scores["macro_f1"] == pytest.approx(
         100 * f1_score(truth.numpy(), pred, labels=[0, 1, 2], average="macro", zero_division=0), abs=1e-4)
     assert model.test_scores["per_class"]["C"] == {"precision": 0.0, "recall": 0.0, "f1": 0.0, "support": 0}
@@ -223,13 +226,13 @@ def test_the_majority_map_accuracy_is_a_second_score_beside_the_one_to_one_one()
     truth = torch.tensor([0, 0, 0, 1, 2, 2])
     logits = torch.nn.functional.one_hot(torch.tensor([0, 1, 1, 1, 2, 2]), 3).float()
     model.forward = lambda images: logits
-    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth, "index": torch.arange(6)}, 0)
     model.on_test_epoch_end()
     assert model.test_scores["accuracy"] == pytest.approx(100 * 4 / 6)  # frames 1, 2 named B
     assert model.test_scores["accuracy_majority_map"] == pytest.approx(100 * 5 / 6)  # only frame 3 (B named A)
     without = TerrainClassifier(3, backbone="resnet18", class_names=["A", "B", "C"], cluster_to_class=[0, 1, 2])
     without.forward = lambda images: logits
-    without.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth}, 0)
+    without.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth, "index": torch.arange(6)}, 0)
     without.on_test_epoch_end()
     assert "accuracy_majority_map" not in without.test_scores
 

@@ -77,6 +77,7 @@ class TerrainClassifier(L.LightningModule):
         self.scheduler_factory = scheduler
         self.test_scores: dict | None = None
         self.test_predictions: dict[str, np.ndarray] | None = None
+        self._test_predicted: list[torch.Tensor] = []  # (index, class) per test batch, until the epoch ends
         if cluster_to_class is not None:
             self.register_buffer("class_of_cluster", torch.tensor(list(cluster_to_class), dtype=torch.long),
                                  persistent=False)
@@ -132,13 +133,12 @@ class TerrainClassifier(L.LightningModule):
         if hasattr(self, "test_accuracy_majority_map"):
             self.test_accuracy_majority_map.update(self.majority_class_of_cluster[clusters], batch["label"])
 
-    def on_test_epoch_start(self) -> None:
-        self._test_predicted: list[torch.Tensor] = []
-
     def on_test_epoch_end(self) -> None:
         # the class named for each test frame this process saw (under DDP: its rank's share), by frame index
-        index, predicted = torch.cat(self._test_predicted, dim=1).numpy()
+        index, predicted = torch.cat(self._test_predicted, dim=1).numpy() if self._test_predicted \
+            else (np.zeros(0, dtype=np.int64),) * 2
         self.test_predictions = {"index": index, "class": predicted}
+        self._test_predicted = []
         m = {k: v.cpu() for k, v in self.test_metrics.compute().items()}
         confusion = m["confusion"].long()
         self.test_scores = {
