@@ -55,6 +55,14 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     fit_s = time.perf_counter() - t
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
     scores = classifier.test_scores
+    if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
+        fit = dm.fit_indices("classifier")
+        named = np.asarray(result.cluster_to_class())[result.labels[fit]]
+        print("  taught (fit frames, pseudo labels' named class):\n    "
+              + "\n    ".join(by_segment(split_route(dm.scene.root, "train"), named, fit, dm.classes)), flush=True)
+        test = by_segment(split_route(dm.scene.root, "test"), test_named(classifier.test_predictions, len(dm.labels("test"))),
+                          np.arange(len(dm.labels("test"))), dm.classes)
+        print("  tested (test frames, the classifier's named class):\n    " + "\n    ".join(test), flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
@@ -95,17 +103,37 @@ def test_looks_unseen(dm) -> tuple[np.ndarray, np.ndarray] | None:
     return unseen, paired
 
 
+def by_segment(route, named: np.ndarray, frames: np.ndarray, class_names) -> list[str]:
+    """Per segment of a synthetic route, in route order: its terrain, look and heading, how many of ``frames``
+    show it at the image centre, and the share of those that ``named`` (a class index per frame of ``frames``)
+    gives each class."""
+    segment = route.frame_camera_segment[frames]
+    lines = []
+    for k in np.unique(segment):
+        s, picked = route.segments[k], named[segment == k]
+        shares = np.bincount(picked, minlength=len(class_names)) / len(picked)
+        lines.append(f"{class_names[s.cls]} look {s.look}, {s.heading_deg:.0f} deg ({len(picked)} frames): "
+                     + ", ".join(f"{class_names[c]} {100 * shares[c]:.0f} %" for c in np.argsort(-shares, kind="stable")
+                                 if shares[c] > 0))
+    return lines
+
+
+def test_named(predictions: dict[str, np.ndarray], n_frames: int) -> np.ndarray:
+    """The class the test loop named for each test frame, in frame order (TerrainClassifier.test_predictions)."""
+    predicted = np.full(n_frames, -1, dtype=np.int64)
+    predicted[predictions["index"]] = predictions["class"]
+    if (predicted < 0).any():
+        raise ValueError(f"the test named {int((predicted >= 0).sum())} of {n_frames} test frames (one process "
+                         "of several?): the accuracy by look needs every frame")
+    return predicted
+
+
 def accuracy_by_look(predictions: dict[str, np.ndarray], truth: np.ndarray, unseen: np.ndarray,
                      paired: np.ndarray | None = None) -> dict:
     """The test accuracy on the frames of looks the classifier was not taught and on the others (NaN where a
     side has no frames), and the share of the former, over the ``paired`` frames (default: all; see
     test_looks_unseen); ``predictions``: TerrainClassifier.test_predictions."""
-    predicted = np.full(len(truth), -1, dtype=np.int64)
-    predicted[predictions["index"]] = predictions["class"]
-    if (predicted < 0).any():
-        raise ValueError(f"the test named {int((predicted >= 0).sum())} of {len(truth)} test frames (one process "
-                         "of several?): the accuracy by look needs every frame")
-    right = predicted == truth
+    right = test_named(predictions, len(truth)) == truth
     paired = np.ones(len(truth), dtype=bool) if paired is None else paired
 
     def accuracy(frames: np.ndarray) -> float:

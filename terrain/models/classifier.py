@@ -34,8 +34,9 @@ class TerrainClassifier(L.LightningModule):
     train split, many-to-one) only adds the diagnostic ``test/accuracy_majority_map``: the test accuracy had
     joined or split pseudo-label clusters not cost any names. ``preprocessing`` (:class:`ImagePreprocessing` as a
     dict) travels in the checkpoint, so that predict prepares camera frames exactly as training did. ``augment`` applies
-    :func:`augment_ground` to training batches (flips, lighting jitter and, by ``rotation``, quarter turns
-    or any angle: the platform crosses a floor at any heading).
+    :func:`augment_ground` to training batches (flips, contrast jitter and, by ``rotation``, quarter turns
+    or any angle: the platform crosses a floor at any heading; by ``exposure`` and ``white_balance``, the
+    camera's brightness and colour balance, on the pixel values ``preprocessing`` normalised).
 
     ``optimizer`` and ``scheduler`` are partials (Hydra ``_partial_``): ``optimizer(params)`` and
     ``scheduler(optimizer, total_steps=N)`` with N the fit's optimiser steps (``OneCycleLR`` takes exactly that),
@@ -56,7 +57,8 @@ class TerrainClassifier(L.LightningModule):
                  optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., torch.optim.lr_scheduler.LRScheduler] | None = None,
                  label_key: str = "pseudo_label",
-                 augment: bool = True, rotation: str = "none", class_names: Sequence[str] | None = None,
+                 augment: bool = True, rotation: str = "none", exposure: float = 0.0, white_balance: float = 0.0,
+                 class_names: Sequence[str] | None = None,
                  cluster_to_class: Sequence[int] | None = None, preprocessing: dict | None = None,
                  cluster_to_majority_class: Sequence[int] | None = None):
         super().__init__()
@@ -70,6 +72,12 @@ class TerrainClassifier(L.LightningModule):
             raise ValueError("cluster_to_majority_class is a diagnostic beside cluster_to_class: give both")
         if rotation not in ROTATIONS:
             raise ValueError(f"rotation must be one of {', '.join(ROTATIONS)}, got {rotation!r}")
+        for name, value in (("exposure", exposure), ("white_balance", white_balance)):
+            if not 0.0 <= value < 1.0:
+                raise ValueError(f"{name} must be in [0, 1) (the largest relative change of the light), got {value!r}")
+        if augment and (exposure or white_balance) and preprocessing is None:
+            raise ValueError("exposure and white_balance change the camera's pixel values: they need preprocessing "
+                             "(the image normalisation, ImagePreprocessing.to_dict())")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         # channels_last: the convolutions' fast layout on CPUs (oneDNN) and tensor cores (measured in BENCHMARKS.md)
         self.net = build_resnet(backbone, num_classes, weights_path).to(memory_format=torch.channels_last)
@@ -109,7 +117,10 @@ class TerrainClassifier(L.LightningModule):
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         x, y = batch["image"], batch[self.hparams.label_key]
         if self.hparams.augment:
-            x = augment_ground(x, self.hparams.rotation)
+            p = self.hparams.preprocessing or {}
+            x = augment_ground(x, self.hparams.rotation, exposure=self.hparams.exposure,
+                               white_balance=self.hparams.white_balance, channel_mean=p.get("image_mean"),
+                               channel_std=p.get("image_std"))
         logits = self(x)
         loss = F.cross_entropy(logits, y)
         self.log("train/loss", loss, prog_bar=True, on_step=True, on_epoch=True, batch_size=len(y))

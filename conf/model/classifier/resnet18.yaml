@@ -6,6 +6,10 @@ weights_path: null
 augment: true
 rotation: quarter  # none | quarter (exact 90° turns) | any (any angle, resampled): the floor is crossed at any
 # heading; quarter chosen on development pairs by a weak margin (+3.0 over 10 noisy pairs: docs/RESULTS.md)
+# The camera's light on its pixel values: each training image's brightness scaled within 1 +- exposure, each
+# channel within 1 +- white_balance (auto-exposure, daylight, lamps). 0 = off; being chosen on development pairs.
+exposure: 0.0
+white_balance: 0.0
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true

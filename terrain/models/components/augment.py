@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
@@ -10,8 +11,11 @@ import torch.nn.functional as F
 ROTATIONS = ("none", "quarter", "any")
 
 
-def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float = 0.2) -> torch.Tensor:
-    """Random flips, an optional random rotation and brightness/contrast jitter of a batch (N, C, H, W).
+def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float = 0.2, exposure: float = 0.0,
+                   white_balance: float = 0.0, channel_mean: Sequence[float] | None = None,
+                   channel_std: Sequence[float] | None = None) -> torch.Tensor:
+    """Random flips, an optional random rotation, contrast/offset jitter and camera lighting changes of a
+    normalised batch (N, C, H, W).
 
     A floor seen from above has no up or left (flips), and the platform crosses the same floor at any heading: a
     carpet's pile or a tile grid reads at 0° on one drive and at 90° or 45° on the next. ``rotation``:
@@ -23,8 +27,18 @@ def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float =
       so that no blank corners appear). Resampling softens fine texture (bicubic less than bilinear), so these
       training images are smoother than the test frames.
 
-    ``jitter`` is the full width of the gain and offset ranges (lighting drift). Draws from torch's global
-    generator, so Lightning's seeding makes a fit repeatable; ``none`` draws exactly as before rotation existed.
+    ``jitter`` is the full width of the gain and offset ranges, applied to the normalised values (a contrast
+    change around the train mean and a small offset). ``exposure`` and ``white_balance`` change the light the
+    camera records, on its pixel values (the batch de-normalised by ``channel_mean`` / ``channel_std``, the
+    train split's statistics, and normalised again): each image's brightness is scaled by a factor drawn from
+    [1 - exposure, 1 + exposure] (auto-exposure, sun and cloud, indoor lamps: tens of percent between places
+    and drives) and each of its channels by one from [1 - white_balance, 1 + white_balance] (the light's colour
+    and the camera's white balance). A 10 % brightness change of a floor at mean 0.3 and spread 0.1 moves the
+    normalised values by 0.3, which ``jitter``'s offset alone never reaches.
+
+    Draws from torch's global generator, so Lightning's seeding makes a fit repeatable; ``none`` draws exactly
+    as before rotation existed, and exposure and white balance draw after everything else (at 0 they draw
+    nothing), so fits without them repeat the earlier ones.
     """
     if images.ndim != 4:
         raise ValueError(f"expected a batch of images (N, C, H, W), got shape {tuple(images.shape)}")
@@ -45,7 +59,20 @@ def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float =
         x = rotate(x, (2 * torch.rand(n, device=x.device) - 1) * math.pi)
     gain = 1 + jitter * (torch.rand(n, 1, 1, 1, device=x.device) - 0.5)
     shift = jitter * (torch.rand(n, 1, 1, 1, device=x.device) - 0.5)
-    return x * gain + shift
+    x = x * gain + shift
+    if exposure or white_balance:
+        if channel_mean is None or channel_std is None:
+            raise ValueError("exposure and white_balance change the camera's pixel values: give channel_mean and "
+                             "channel_std, the normalisation of the batch")
+        mean = torch.as_tensor(channel_mean, dtype=x.dtype, device=x.device).view(1, -1, 1, 1)
+        std = torch.as_tensor(channel_std, dtype=x.dtype, device=x.device).view(1, -1, 1, 1)
+        if mean.shape[1] != x.shape[1] or std.shape[1] != x.shape[1]:
+            raise ValueError(f"channel_mean and channel_std need one value per channel ({x.shape[1]}), got "
+                             f"{len(channel_mean)} and {len(channel_std)}")
+        light = (1 + exposure * (2 * torch.rand(n, 1, 1, 1, device=x.device) - 1)) \
+            * (1 + white_balance * (2 * torch.rand(n, x.shape[1], 1, 1, device=x.device) - 1))
+        x = ((x * std + mean) * light - mean) / std
+    return x
 
 
 def rotate(images: torch.Tensor, radians: torch.Tensor, mode: str = "bicubic") -> torch.Tensor:
