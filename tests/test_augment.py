@@ -75,6 +75,50 @@ def test_quarter_turns_are_exact_and_reach_all_eight_orientations():
     assert seen == set(range(8))
 
 
+def _camera_light(**kwargs) -> torch.Tensor:
+    """The factor by which augment_ground's exposure / white balance scaled each pixel value of a batch of 64
+    images (per image and channel), against the same draws without them."""
+    mean, std = [0.3, 0.25, 0.2], [0.1, 0.08, 0.05]
+    m, s = torch.tensor(mean).view(1, 3, 1, 1), torch.tensor(std).view(1, 3, 1, 1)
+    x = (torch.rand(64, 3, 8, 8) * 0.5 + 0.1 - m) / s
+    torch.manual_seed(0)
+    before = augment_ground(x, "quarter")
+    torch.manual_seed(0)
+    after = augment_ground(x, "quarter", channel_mean=mean, channel_std=std, **kwargs)
+    factor = (after * s + m) / (before * s + m)
+    torch.testing.assert_close(factor, factor[..., :1, :1].expand_as(factor), atol=1e-4, rtol=0)  # one per image
+    return factor[:, :, 0, 0]
+
+
+def test_camera_light_scales_the_pixel_values_not_the_normalised_ones():
+    """Exposure multiplies each image's pixel values (all channels alike) by a factor within 1 +- exposure, white
+    balance each channel by one within 1 +- white_balance; applied to the normalised values instead (a missed
+    de-normalisation), the factor would differ from pixel to pixel. At 0 both draw nothing: fits without them
+    repeat the earlier ones."""
+    exposure = _camera_light(exposure=0.3)
+    torch.testing.assert_close(exposure, exposure[:, :1].expand_as(exposure), atol=1e-4, rtol=0)
+    assert 0.7 - 1e-4 <= exposure.min() and exposure.max() <= 1.3 + 1e-4 and exposure.max() - exposure.min() > 0.4
+    balance = _camera_light(white_balance=0.1)
+    assert 0.9 - 1e-4 <= balance.min() and balance.max() <= 1.1 + 1e-4
+    assert (balance.max(1).values - balance.min(1).values).min() > 0  # the channels of an image differ
+    torch.testing.assert_close(_camera_light(exposure=0.0, white_balance=0.0), torch.ones(64, 3), atol=0, rtol=0)
+
+
+def test_bad_camera_light_settings_are_refused_with_the_reason():
+    x = torch.rand(2, 3, 8, 8)
+    with pytest.raises(ValueError, match=r"exposure and white_balance change the camera's pixel values: give "
+                                         r"channel_mean and channel_std"):
+        augment_ground(x, exposure=0.3)
+    with pytest.raises(ValueError, match=r"one value per channel \(3\), got 1 and 3"):
+        augment_ground(x, white_balance=0.1, channel_mean=[0.3], channel_std=[0.1, 0.1, 0.1])
+    with pytest.raises(ValueError, match=r"exposure must be in \[0, 1\) \(the largest relative change of the light\), "
+                                         r"got 1.5"):
+        TerrainClassifier(2, backbone="resnet18", exposure=1.5)
+    with pytest.raises(ValueError, match=r"exposure and white_balance change the camera's pixel values: they need "
+                                         r"preprocessing"):
+        TerrainClassifier(2, backbone="resnet18", white_balance=0.1)
+
+
 def test_bad_augmentation_settings_are_refused_with_the_reason():
     with pytest.raises(ValueError, match=r"rotation must be one of none, quarter, any, got 'half'"):
         augment_ground(torch.rand(2, 3, 8, 8), "half")

@@ -4,6 +4,7 @@ prepares frames as training did, bad checkpoints are refused, recorded scenes ru
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -381,11 +382,17 @@ def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_
     monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     monkeypatch.setattr(sys, "argv", ["classifier_seeds.py", str(run), "--seeds", "0", "--epochs", "4"])
     importlib.import_module("classifier_seeds").main()
-    row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| config |"))
+    out = capsys.readouterr().out
+    row = next(l for l in out.splitlines() if l.startswith("| config |"))
+    fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
+    # the per-segment report covers every fit frame and every test frame once
+    taught = out.split("  taught (")[1].split("  tested (")[0]
+    tested = out.split("  tested (")[1].split("seed 0 config:")[0]
+    count = lambda block: sum(int(n) for n in re.findall(r"\((\d+) frames\)", block))
+    assert count(taught) == len(fitted_on) and count(tested) == 150
     cells = [c.strip() for c in row.strip(" |").split("|")]
     share, sides = cells[-1].split(" %, ")
     seen, unseen = map(float, sides.split(" / "))
-    fitted_on = np.arange(0, 216, 3)  # debug=fast: the first 90 % of the 240 train frames, every 3rd
     assert float(share) == pytest.approx(100 * looks_unseen_in_train(tiny_scene, fitted_on).mean(), abs=0.051)
     assert 0 < float(share) < 100
     assert float(cells[2]) == pytest.approx((1 - float(share) / 100) * seen + float(share) / 100 * unseen, abs=0.2)
@@ -413,6 +420,29 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
     assert np.isnan(accuracy_by_look({"index": order, "class": named}, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
     with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(one process of several\?\)"):
         accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
+
+
+def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():
+    """classifier_seeds' per-segment report: each segment of the route (in route order, with its terrain, look and
+    heading) gets the classes named on the frames of ``frames`` whose image centre lies on it; frames left out of
+    ``frames`` count nowhere (a misaligned ``named`` would move shares between segments)."""
+    import sys
+
+    from terrain.synthetic.route import CAMERA_LEAD_M, Route, Segment
+
+    sys.path.insert(0, str(Path(CONF).parent / "bench"))
+    from classifier_seeds import by_segment
+
+    segments = [Segment(cls=0, look=0, heading_deg=0.0, start_m=0.0, end_m=1.0),
+                Segment(cls=1, look=1, heading_deg=90.0, start_m=1.0, end_m=2.0),
+                Segment(cls=0, look=1, heading_deg=45.0, start_m=2.0, end_m=3.0)]
+    centre = np.array([0.1, 0.2, 0.3, 1.1, 1.2, 2.5])  # on segments 0, 0, 0, 1, 1, 2
+    route = Route(segments, np.zeros(1), np.zeros(1), centre - CAMERA_LEAD_M, np.zeros(6))
+    frames = np.array([0, 1, 3, 4, 5])  # frame 2 is not among them
+    assert by_segment(route, np.array([0, 1, 1, 1, 0]), frames, ["Carpet", "Tile"]) == [
+        "Carpet look 0, 0 deg (2 frames): Carpet 50 %, Tile 50 %",
+        "Tile look 1, 90 deg (2 frames): Tile 100 %",
+        "Carpet look 1, 45 deg (1 frames): Carpet 100 %"]
 
 
 def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
