@@ -56,13 +56,14 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
     scores = classifier.test_scores
     if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
-        fit = dm.fit_indices("classifier")
-        named = np.asarray(result.cluster_to_class())[result.labels[fit]]
-        print("  taught (fit frames, pseudo labels' named class):\n    "
-              + "\n    ".join(by_segment(split_route(dm.scene.root, "train"), named, fit, dm.classes)), flush=True)
-        test = by_segment(split_route(dm.scene.root, "test"), test_named(classifier.test_predictions, len(dm.labels("test"))),
-                          np.arange(len(dm.labels("test"))), dm.classes)
-        print("  tested (test frames, the classifier's named class):\n    " + "\n    ".join(test), flush=True)
+        fit, test = dm.fit_indices("classifier"), np.arange(len(dm.labels("test")))
+        named = {"train": np.asarray(result.cluster_to_class())[result.labels[fit]],
+                 "test": test_named(classifier.test_predictions, len(test))}
+        for split, frames, what in (("train", fit, "taught (fit frames, pseudo labels' named class"),
+                                    ("test", test, "tested (test frames, the classifier's named class")):
+            brightness = np.array([dm.splits[split].images[i].mean() / 255.0 for i in frames])  # the crops, 0-1
+            lines = by_segment(split_route(dm.scene.root, split), named[split], frames, dm.classes, brightness)
+            print(f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines), flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
@@ -103,16 +104,18 @@ def test_looks_unseen(dm) -> tuple[np.ndarray, np.ndarray] | None:
     return unseen, paired
 
 
-def by_segment(route, named: np.ndarray, frames: np.ndarray, class_names) -> list[str]:
+def by_segment(route, named: np.ndarray, frames: np.ndarray, class_names, brightness: np.ndarray | None = None
+               ) -> list[str]:
     """Per segment of a synthetic route, in route order: its terrain, look and heading, how many of ``frames``
-    show it at the image centre, and the share of those that ``named`` (a class index per frame of ``frames``)
-    gives each class."""
+    show it at the image centre (and, given ``brightness``, a value per frame of ``frames``, their mean), and the
+    share of those that ``named`` (a class index per frame of ``frames``) gives each class."""
     segment = route.frame_camera_segment[frames]
     lines = []
     for k in np.unique(segment):
         s, picked = route.segments[k], named[segment == k]
         shares = np.bincount(picked, minlength=len(class_names)) / len(picked)
-        lines.append(f"{class_names[s.cls]} look {s.look}, {s.heading_deg:.0f} deg ({len(picked)} frames): "
+        light = "" if brightness is None else f", mean pixel {brightness[segment == k].mean():.3f}"
+        lines.append(f"{class_names[s.cls]} look {s.look}, {s.heading_deg:.0f} deg ({len(picked)} frames{light}): "
                      + ", ".join(f"{class_names[c]} {100 * shares[c]:.0f} %" for c in np.argsort(-shares, kind="stable")
                                  if shares[c] > 0))
     return lines

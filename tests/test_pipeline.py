@@ -443,6 +443,10 @@ def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():
         "Carpet look 0, 0 deg (2 frames): Carpet 50 %, Tile 50 %",
         "Tile look 1, 90 deg (2 frames): Tile 100 %",
         "Carpet look 1, 45 deg (1 frames): Carpet 100 %"]
+    assert by_segment(route, np.array([0, 1, 1, 1, 0]), frames, ["Carpet", "Tile"],
+                      np.array([0.2, 0.4, 0.1, 0.3, 0.5]))[:2] == [
+        "Carpet look 0, 0 deg (2 frames, mean pixel 0.300): Carpet 50 %, Tile 50 %",
+        "Tile look 1, 90 deg (2 frames, mean pixel 0.200): Tile 100 %"]
 
 
 def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
