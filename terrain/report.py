@@ -44,20 +44,20 @@ CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 # What each run logs about where its own clustering loses (terrain.callbacks.pseudo_labels), in the order a reader
 # asks: are the sequences pure, could an audio-led labelling reach the camera's labels, did every fit or the vote
 # fail, which modality decided, was the lag right.
+# Each is (label, scale): the scale shows a share logged as 0..1 in percent, as the scores are.
 DIAGNOSTICS = {
-    "sequence_ceiling_nmi": "sequence ceiling (each sequence named by its majority terrain)",
-    "lag_ceiling_nmi": "lag ceiling (the floor under the wheel, scored against the camera's labels)",
-    "member_nmi_min": "consensus members' NMI, lowest",
-    "member_nmi_mean": "consensus members' NMI, mean",
-    "member_nmi_max": "consensus members' NMI, highest",
-    "consensus_agreement": "agreement between two members (NMI)",
-    "switch_visual_share": "share of sequence pairs vision decides in eq. 3 (%)",
-    "lag_frames": "camera-wheel lag applied (frames)",
-    "lag_at_search_bound": "lag estimate refused at the search bound, lag 0 applied (% of runs)",
-    "true_lag_frames": "true camera-wheel lag (frames)",
-    "mapped_accuracy": "pseudo labels named by the Hungarian map, right (%)",
+    "sequence_ceiling_nmi": ("sequence ceiling (each sequence named by its majority terrain)", 1.0),
+    "lag_ceiling_nmi": ("lag ceiling (the floor under the wheel, scored against the camera's labels)", 1.0),
+    "member_nmi_min": ("consensus members' NMI, lowest", 1.0),
+    "member_nmi_mean": ("consensus members' NMI, mean", 1.0),
+    "member_nmi_max": ("consensus members' NMI, highest", 1.0),
+    "consensus_agreement": ("agreement between two members (NMI)", 1.0),
+    "switch_visual_share": ("share of sequence pairs vision decides in eq. 3 (%)", 100.0),
+    "lag_frames": ("camera-wheel lag applied (frames)", 1.0),
+    "lag_at_search_bound": ("lag estimate refused at the search bound, lag 0 applied (% of runs)", 100.0),
+    "true_lag_frames": ("true camera-wheel lag (frames)", 1.0),
+    "mapped_accuracy": ("pseudo labels named by the Hungarian map, right (%)", 1.0),
 }
-PERCENT_OF_ONE = {"switch_visual_share", "lag_at_search_bound"}  # logged as 0..1, shown in percent as the scores
 
 
 def collect(root: Path) -> tuple[list[tuple[Path, dict]], list[Path]]:
@@ -101,6 +101,13 @@ def _fmt(values: list[float]) -> str:
     return f"{mean:.1f} ± {statistics.stdev(values):.1f}" if len(values) > 1 else f"{mean:.1f}"
 
 
+def _mean_of_scene_means(by_scene: dict[str, list[float]], scenes: list[str]) -> float | None:
+    """The total of a row: the mean over ``scenes`` of each scene's mean over seeds; None unless every scene
+    has a value (a total over fewer scenes would not compare with the others)."""
+    means = [statistics.fmean(by_scene[s]) for s in scenes if by_scene.get(s)]
+    return statistics.fmean(means) if means and len(means) == len(scenes) else None
+
+
 def nmi_table(runs: list[dict]) -> tuple[list[str], list[str], dict]:
     """values[method][scene] = list of NMI over seeds."""
     values: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
@@ -128,9 +135,8 @@ def render(runs: list[dict], failed: list[Path], out_png: Path) -> tuple[str, di
     totals: dict[str, float] = {}
     for m in methods:
         row = [m] + [_fmt(values[m].get(s, [])) for s in scenes]
-        means = [statistics.fmean(values[m][s]) for s in scenes if values[m].get(s)]
-        if len(means) == len(scenes):
-            totals[m] = statistics.fmean(means)  # mean of scene means
+        if (total := _mean_of_scene_means(values[m], scenes)) is not None:
+            totals[m] = total
         row.append(f"{totals[m]:.1f}" if m in totals else "–")
         paper = PAPER_TABLE_I.get(m.split("@")[0])
         row.append(f"{paper:.1f}" if paper is not None else "")
@@ -197,20 +203,18 @@ def _diagnostics_table(runs: list[dict], scenes: list[str]) -> list[list[str]]:
     order first."""
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
-        for key in DIAGNOSTICS:
+        for key, (_, scale) in DIAGNOSTICS.items():
             if key in r["cluster"]:
-                scale = 100.0 if key in PERCENT_OF_ONE else 1.0
                 values[(r["experiment"], key)][r["scene"]].append(scale * float(r["cluster"][key]))
     found = {s for row in values.values() for s in row}
     scenes = [s for s in scenes if s in found] + sorted(found - set(scenes))
     table = [["experiment", "diagnostic", *scenes, "mean"]]
     for exp in sorted({e for e, _ in values}):
-        for key, label in DIAGNOSTICS.items():
+        for key, (label, _) in DIAGNOSTICS.items():
             if (exp, key) in values:
-                row = values[(exp, key)]
-                means = [statistics.fmean(row[s]) for s in scenes if row.get(s)]
-                total = f"{statistics.fmean(means):.1f}" if len(means) == len(scenes) else "–"
-                table.append([exp, label, *[_fmt(row.get(s, [])) for s in scenes], total])
+                row, total = values[(exp, key)], _mean_of_scene_means(values[(exp, key)], scenes)
+                table.append([exp, label, *[_fmt(row.get(s, [])) for s in scenes],
+                              "–" if total is None else f"{total:.1f}"])
     return table if len(table) > 1 else []
 
 
@@ -225,9 +229,8 @@ def _per_scene_table(runs: list[dict], scenes: list[str], key: str) -> list[list
     cols = [s for s in scenes if any(s in v for v in values.values())]
     table = [["method", *cols, "mean"]]
     for m in sorted(values):
-        means = [statistics.fmean(values[m][s]) for s in cols if values[m].get(s)]
-        total = f"{statistics.fmean(means):.1f}" if len(means) == len(cols) else "–"
-        table.append([m, *[_fmt(values[m].get(s, [])) for s in cols], total])
+        total = _mean_of_scene_means(values[m], cols)
+        table.append([m, *[_fmt(values[m].get(s, [])) for s in cols], "–" if total is None else f"{total:.1f}"])
     return table
 
 
