@@ -11,7 +11,10 @@ same, same batches), so variants are compared pair by pair: the table gives each
 the spread and the paired difference from the first variant. The score is on the run's test split: choose with it
 on development runs. On a synthetic scene it also gives the accuracy on the test frames whose terrain's look
 (each segment draws one of its class's looks) appears in none of the frames the classifier fits on, and on the
-others. Runs one fit at a time in this process; nothing else should run.
+others, and per segment of the route what the pseudo labels taught on the frames the classifier fits on and
+what it named on the test frames, with the segment's mean pixel value (where it errs: a look taught under
+another name, a look barely taught, a lighting difference). Runs one fit at a time in this process; nothing
+else should run.
 """
 
 from __future__ import annotations
