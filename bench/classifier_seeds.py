@@ -64,7 +64,7 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
                  "test": test_named(classifier.test_predictions, len(test))}
         for split, frames, what in (("train", fit, "taught (fit frames, pseudo labels' named class"),
                                     ("test", test, "tested (test frames, the classifier's named class")):
-            brightness = np.array([dm.splits[split].images[i].mean() / 255.0 for i in frames])  # the crops, 0-1
+            brightness = dm.splits[split].images[frames].mean(axis=(1, 2, 3)) / 255.0  # the crops, 0-1
             lines = by_segment(split_route(dm.scene.root, split), named[split], frames, dm.classes, brightness)
             print(f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines), flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],

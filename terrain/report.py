@@ -103,7 +103,7 @@ def _fmt(values: list[float]) -> str:
 
 def _mean_of_scene_means(by_scene: dict[str, list[float]], scenes: list[str]) -> float | None:
     """The total of a row: the mean over ``scenes`` of each scene's mean over seeds; None unless every scene
-    has a value (a total over fewer scenes would not compare with the others)."""
+    has a value (a total over fewer scenes would not compare with the others), and None for no scenes."""
     means = [statistics.fmean(by_scene[s]) for s in scenes if by_scene.get(s)]
     return statistics.fmean(means) if means and len(means) == len(scenes) else None
 

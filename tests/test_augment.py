@@ -83,8 +83,11 @@ def _camera_light(**kwargs) -> torch.Tensor:
     x = (torch.rand(64, 3, 8, 8) * 0.5 + 0.1 - m) / s
     torch.manual_seed(0)
     before = augment_ground(x, "quarter")
+    next_before = torch.rand(8)
     torch.manual_seed(0)
     after = augment_ground(x, "quarter", channel_mean=mean, channel_std=std, **kwargs)
+    # what the generator gives next: the same unless the light drew (a draw at 0 would shift every later batch)
+    assert torch.equal(torch.rand(8), next_before) == (not any(kwargs.values()))
     factor = (after * s + m) / (before * s + m)
     torch.testing.assert_close(factor, factor[..., :1, :1].expand_as(factor), atol=1e-4, rtol=0)  # one per image
     return factor[:, :, 0, 0]
@@ -111,12 +114,41 @@ def test_bad_camera_light_settings_are_refused_with_the_reason():
         augment_ground(x, exposure=0.3)
     with pytest.raises(ValueError, match=r"one value per channel \(3\), got 1 and 3"):
         augment_ground(x, white_balance=0.1, channel_mean=[0.3], channel_std=[0.1, 0.1, 0.1])
-    with pytest.raises(ValueError, match=r"exposure must be in \[0, 1\) \(the largest relative change of the light\), "
-                                         r"got 1.5"):
-        TerrainClassifier(2, backbone="resnet18", exposure=1.5)
-    with pytest.raises(ValueError, match=r"exposure and white_balance change the camera's pixel values: they need "
-                                         r"preprocessing"):
-        TerrainClassifier(2, backbone="resnet18", white_balance=0.1)
+    for kwargs, got in (({"exposure": 1.5}, "1.5"), ({"white_balance": -0.1}, "-0.1"), ({"exposure": None}, "None")):
+        name = next(iter(kwargs))
+        with pytest.raises(ValueError, match=rf"{name} must be a number in \[0, 1\) \(the largest relative change of "
+                                             rf"the light\), got {got}"):
+            TerrainClassifier(2, backbone="resnet18", **kwargs)
+        with pytest.raises(ValueError, match=rf"{name} must be a number in \[0, 1\)"):
+            augment_ground(x, channel_mean=[0.3] * 3, channel_std=[0.1] * 3, **kwargs)
+    with pytest.raises(ValueError, match=r"one value per channel \(3\), got 3 and 2"):
+        augment_ground(x, exposure=0.1, channel_mean=[0.3] * 3, channel_std=[0.1, 0.1])
+    for preprocessing in (None, {"image_mean": [0.3] * 3}):  # no normalisation, or half of it
+        with pytest.raises(ValueError, match=r"exposure and white_balance change the camera's pixel values: they need "
+                                             r"preprocessing with the image normalisation's image_mean and image_std"):
+            TerrainClassifier(2, backbone="resnet18", white_balance=0.1, preprocessing=preprocessing)
+
+
+def test_a_training_step_lights_the_batch_with_the_classifiers_own_normalisation(monkeypatch):
+    """TerrainClassifier hands augment_ground its settings and the normalisation stored in its preprocessing
+    (a key slip would reach augment_ground as None, or light the batch with the wrong statistics)."""
+    from terrain.datamodules.preprocessing import ImagePreprocessing
+    from terrain.models import classifier as classifier_module
+
+    preprocessing = ImagePreprocessing(16, 16, (0.3, 0.25, 0.2), (0.1, 0.08, 0.05)).to_dict()
+    model = TerrainClassifier(2, backbone="resnet18", exposure=0.3, white_balance=0.1, preprocessing=preprocessing)
+    seen = {}
+
+    def spy(images, rotation="none", **kwargs):
+        seen.update(kwargs, rotation=rotation)
+        return augment_ground(images, rotation, **kwargs)
+
+    monkeypatch.setattr(classifier_module, "augment_ground", spy)
+    monkeypatch.setattr(model, "log", lambda *a, **k: None)
+    loss = model.training_step({"image": torch.rand(4, 3, 16, 16), "pseudo_label": torch.tensor([0, 1, 0, 1])}, 0)
+    assert torch.isfinite(loss)
+    assert seen == {"rotation": "none", "exposure": 0.3, "white_balance": 0.1,
+                    "channel_mean": [0.3, 0.25, 0.2], "channel_std": [0.1, 0.08, 0.05]}
 
 
 def test_bad_augmentation_settings_are_refused_with_the_reason():

@@ -388,7 +388,7 @@ def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_
     # the per-segment report covers every fit frame and every test frame once
     taught = out.split("  taught (")[1].split("  tested (")[0]
     tested = out.split("  tested (")[1].split("seed 0 config:")[0]
-    count = lambda block: sum(int(n) for n in re.findall(r"\((\d+) frames\)", block))
+    count = lambda block: sum(int(n) for n in re.findall(r"\((\d+) frames, mean pixel 0\.\d{3}\)", block))
     assert count(taught) == len(fitted_on) and count(tested) == 150
     cells = [c.strip() for c in row.strip(" |").split("|")]
     share, sides = cells[-1].split(" %, ")
@@ -422,7 +422,7 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
         accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
 
 
-def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():
+def test_by_segment_gives_each_segment_the_shares_of_its_own_frames(monkeypatch):
     """classifier_seeds' per-segment report: each segment of the route (in route order, with its terrain, look and
     heading) gets the classes named on the frames of ``frames`` whose image centre lies on it; frames left out of
     ``frames`` count nowhere (a misaligned ``named`` would move shares between segments)."""
@@ -430,7 +430,7 @@ def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():
 
     from terrain.synthetic.route import CAMERA_LEAD_M, Route, Segment
 
-    sys.path.insert(0, str(Path(CONF).parent / "bench"))
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     from classifier_seeds import by_segment
 
     segments = [Segment(cls=0, look=0, heading_deg=0.0, start_m=0.0, end_m=1.0),

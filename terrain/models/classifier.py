@@ -17,7 +17,7 @@ from torchmetrics.classification import (MulticlassAccuracy, MulticlassConfusion
 from torchmetrics.clustering import NormalizedMutualInfoScore
 
 from terrain.models.components import augment_ground, build_resnet
-from terrain.models.components.augment import ROTATIONS
+from terrain.models.components.augment import ROTATIONS, check_light
 
 # torchmetrics' NMI builds a sparse contingency table and torch warns on every call that it skips invariant checks
 warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")
@@ -72,12 +72,10 @@ class TerrainClassifier(L.LightningModule):
             raise ValueError("cluster_to_majority_class is a diagnostic beside cluster_to_class: give both")
         if rotation not in ROTATIONS:
             raise ValueError(f"rotation must be one of {', '.join(ROTATIONS)}, got {rotation!r}")
-        for name, value in (("exposure", exposure), ("white_balance", white_balance)):
-            if not 0.0 <= value < 1.0:
-                raise ValueError(f"{name} must be in [0, 1) (the largest relative change of the light), got {value!r}")
-        if augment and (exposure or white_balance) and preprocessing is None:
+        check_light(exposure, white_balance)
+        if augment and (exposure or white_balance) and not {"image_mean", "image_std"} <= set(preprocessing or {}):
             raise ValueError("exposure and white_balance change the camera's pixel values: they need preprocessing "
-                             "(the image normalisation, ImagePreprocessing.to_dict())")
+                             "with the image normalisation's image_mean and image_std (ImagePreprocessing.to_dict())")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         # channels_last: the convolutions' fast layout on CPUs (oneDNN) and tensor cores (measured in BENCHMARKS.md)
         self.net = build_resnet(backbone, num_classes, weights_path).to(memory_format=torch.channels_last)

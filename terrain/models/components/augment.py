@@ -37,8 +37,8 @@ def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float =
     normalised values by 0.3, which ``jitter``'s offset alone never reaches.
 
     Draws from torch's global generator, so Lightning's seeding makes a fit repeatable; ``none`` draws exactly
-    as before rotation existed, and exposure and white balance draw after everything else (at 0 they draw
-    nothing), so fits without them repeat the earlier ones.
+    as before rotation existed, and exposure and white balance draw after everything else (nothing is drawn
+    when both are 0), so fits without them repeat the earlier ones.
     """
     if images.ndim != 4:
         raise ValueError(f"expected a batch of images (N, C, H, W), got shape {tuple(images.shape)}")
@@ -60,6 +60,7 @@ def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float =
     gain = 1 + jitter * (torch.rand(n, 1, 1, 1, device=x.device) - 0.5)
     shift = jitter * (torch.rand(n, 1, 1, 1, device=x.device) - 0.5)
     x = x * gain + shift
+    check_light(exposure, white_balance)
     if exposure or white_balance:
         if channel_mean is None or channel_std is None:
             raise ValueError("exposure and white_balance change the camera's pixel values: give channel_mean and "
@@ -73,6 +74,15 @@ def augment_ground(images: torch.Tensor, rotation: str = "none", jitter: float =
             * (1 + white_balance * (2 * torch.rand(n, x.shape[1], 1, 1, device=x.device) - 1))
         x = ((x * std + mean) * light - mean) / std
     return x
+
+
+def check_light(exposure: float, white_balance: float) -> None:
+    """Both are the largest relative change of the light, in [0, 1): at 1 or more a factor could reach 0 or turn
+    the image negative."""
+    for name, value in (("exposure", exposure), ("white_balance", white_balance)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+            raise ValueError(f"{name} must be a number in [0, 1) (the largest relative change of the light), "
+                             f"got {value!r}")
 
 
 def rotate(images: torch.Tensor, radians: torch.Tensor, mode: str = "bicubic") -> torch.Tensor:
