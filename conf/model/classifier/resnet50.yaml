@@ -7,9 +7,10 @@ augment: true
 rotation: quarter  # none | quarter (exact 90° turns) | any (any angle, resampled): the floor is crossed at any
 # heading; quarter chosen on development pairs by a weak margin (+3.0 over 10 noisy pairs: docs/RESULTS.md)
 # The camera's light on its pixel values: each training image's brightness scaled within 1 +- exposure, each
-# channel within 1 +- white_balance (auto-exposure, daylight, lamps). 0 = off; being chosen on development pairs.
-exposure: 0.0
-white_balance: 0.0
+# channel within 1 +- white_balance (auto-exposure, daylight, lamps). Chosen on 9 development pairs by the rule
+# stated before them (+3.7 mean paired difference, sd 3.1; 7 of 9 higher: docs/RESULTS.md); 0 = off, as before.
+exposure: 0.3
+white_balance: 0.1
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true
