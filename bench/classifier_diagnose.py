@@ -12,7 +12,10 @@ metrics.json), prints:
   test class predicted as one cluster that the map names wrongly is a naming error of the train split's map; a
   test class predicted as a cluster that holds other terrains on the train split is a generalisation error;
 * per class and split, the frames' mean colour and their fine texture (the spread of a 3x3 high-pass), which
-  show looks that the test route has and the train route lacks.
+  show looks that the test route has and the train route lacks;
+* on a synthetic scene, classifier_seeds' split by look (the test frames of looks absent from the frames the
+  classifier fitted on, and its accuracy on them and on the others) and its per-segment report, from the saved
+  classifier: a finished run's Table III explained without fitting it again.
 
 Ground truth is used only to score (development tool; use development scene seeds to choose anything).
 """
@@ -30,6 +33,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from sklearn.metrics import confusion_matrix, normalized_mutual_info_score
 
+from classifier_seeds import accuracy_by_look, segment_report, test_looks_unseen  # bench/, beside this script
 from terrain.callbacks import PseudoLabels
 from terrain.inference import map_batches
 from terrain.predict import load_classifier
@@ -79,6 +83,15 @@ def diagnose(run: Path) -> None:
     print(table(confusion_matrix(test_truth, test_pred, labels=k)[:len(classes)], classes, clusters))
     print(f"\ntest NMI {100 * normalized_mutual_info_score(test_truth, test_pred):.1f}, "
           f"mapped accuracy {100 * np.mean(class_of[test_pred] == test_truth):.1f} %")
+    looks = test_looks_unseen(dm)
+    if looks is not None:
+        named = {"index": np.arange(len(test_pred)), "class": class_of[test_pred]}
+        by_look = accuracy_by_look(named, test_truth, *looks)
+        print(f"\ntest frames of looks the classifier was not taught: {by_look['unseen_look_share']:.1f} %; "
+              f"accuracy on the taught looks {by_look['accuracy_seen_looks']:.1f} %, on the others "
+              f"{by_look['accuracy_unseen_looks']:.1f} % ({by_look['boundary_frames_left_out']} boundary frames "
+              "left out)\n")
+        print(segment_report(dm, result, class_of[test_pred]))
     print("\n| class | train frames | train mean RGB | train grain | test frames | test mean RGB | test grain |")
     print("|---|---|---|---|---|---|---|")
     for c, name in enumerate(classes):

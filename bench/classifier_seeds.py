@@ -59,14 +59,7 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
     scores = classifier.test_scores
     if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
-        fit, test = dm.fit_indices("classifier"), np.arange(len(dm.labels("test")))
-        named = {"train": np.asarray(result.cluster_to_class())[result.labels[fit]],
-                 "test": test_named(classifier.test_predictions, len(test))}
-        for split, frames, what in (("train", fit, "taught (fit frames, pseudo labels' named class"),
-                                    ("test", test, "tested (test frames, the classifier's named class")):
-            brightness = dm.splits[split].images[frames].mean(axis=(1, 2, 3)) / 255.0  # the crops, 0-1
-            lines = by_segment(split_route(dm.scene.root, split), named[split], frames, dm.classes, brightness)
-            print(f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines), flush=True)
+        print(segment_report(dm, result, test_named(classifier.test_predictions, len(dm.labels("test")))), flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
@@ -122,6 +115,21 @@ def by_segment(route, named: np.ndarray, frames: np.ndarray, class_names, bright
                      + ", ".join(f"{class_names[c]} {100 * shares[c]:.0f} %" for c in np.argsort(-shares, kind="stable")
                                  if shares[c] > 0))
     return lines
+
+
+def segment_report(dm, result: PseudoLabels, test_class: np.ndarray) -> str:
+    """Per segment of a synthetic scene's routes (by_segment): what the pseudo labels taught on the frames the
+    classifier fits on (under the Hungarian map) and what it named on the test frames (``test_class``, a class
+    index per test frame, in frame order), each segment with its crops' mean pixel value (0-1)."""
+    fit, test = dm.fit_indices("classifier"), np.arange(len(test_class))
+    named = {"train": np.asarray(result.cluster_to_class())[result.labels[fit]], "test": test_class}
+    blocks = []
+    for split, frames, what in (("train", fit, "taught (fit frames, pseudo labels' named class"),
+                                ("test", test, "tested (test frames, the classifier's named class")):
+        brightness = dm.splits[split].images[frames].mean(axis=(1, 2, 3)) / 255.0  # the crops, 0-1
+        lines = by_segment(split_route(dm.scene.root, split), named[split], frames, dm.classes, brightness)
+        blocks.append(f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines))
+    return "\n".join(blocks)
 
 
 def test_named(predictions: dict[str, np.ndarray], n_frames: int) -> np.ndarray:

@@ -398,12 +398,38 @@ def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_
     assert float(cells[2]) == pytest.approx((1 - float(share) / 100) * seen + float(share) / 100 * unseen, abs=0.2)
 
 
-def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
-    """Predictions come in the test loop's order, by frame index: scored against their own frames' labels, split
-    by the look mask, and refused where a frame was not named."""
+@pytest.mark.slow
+def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, tiny_scene, monkeypatch, capsys):
+    """bench/classifier_diagnose.py reads the saved classifier of a finished run: its test split named again gives
+    the test accuracy the run logged (a wrong checkpoint, split order or preprocessing shows here), split by look
+    into the parts that make it up, and the per-segment report covers every fit and test frame once."""
+    import importlib
     import sys
 
-    sys.path.insert(0, str(Path(CONF).parent / "bench"))
+    from terrain.synthetic import looks_unseen_in_train
+
+    run, _ = ours_run
+    logged = json.loads((run / "metrics.json").read_text())["test"]["accuracy"]
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run)])
+    importlib.import_module("classifier_diagnose").main()
+    out = capsys.readouterr().out
+    mapped = float(re.search(r"mapped accuracy ([\d.]+) %", out).group(1))
+    assert mapped == pytest.approx(logged, abs=0.051)
+    share, seen, unseen = map(float, re.search(r"not taught: ([\d.]+) %; accuracy on the taught looks ([\d.]+) %, "
+                                                r"on the others ([\d.]+) %", out).groups())
+    fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
+    assert share == pytest.approx(100 * looks_unseen_in_train(tiny_scene, fitted_on).mean(), abs=0.051)
+    assert mapped == pytest.approx((1 - share / 100) * seen + share / 100 * unseen, abs=0.2)
+    count = lambda block: sum(int(n) for n in re.findall(r"\((\d+) frames, mean pixel 0\.\d{3}\)", block))
+    taught, tested = out.split("  taught (")[1].split("  tested (")
+    assert count(taught) == len(fitted_on) and count(tested) == 150
+
+
+def test_accuracy_by_look_pairs_each_prediction_with_its_frame(monkeypatch):
+    """Predictions come in the test loop's order, by frame index: scored against their own frames' labels, split
+    by the look mask, and refused where a frame was not named."""
+    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     from classifier_seeds import accuracy_by_look
 
     truth = np.array([0, 0, 1, 1, 2, 2])
