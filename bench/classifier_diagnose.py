@@ -1,13 +1,14 @@
 """Where the camera-only classifier loses test accuracy: its pseudo labels, its fit, or the test route's looks.
 
-    .venv/bin/python bench/classifier_diagnose.py <run dir> [...]
+    .venv/bin/python bench/classifier_diagnose.py <run dir> [...] [--no-train-fit]
 
 For each finished `terrain.train` run with a classifier (checkpoints/classifier.ckpt, pseudo_labels.npz and
 metrics.json), prints:
 
 * the pseudo labels against the train split's ground truth (rows: true class, columns: cluster) and the
   cluster -> class map the test scores use (Hungarian, fitted on the train split);
-* how closely the classifier fits its pseudo labels on the train split (agreement, in eval mode);
+* how closely the classifier fits its pseudo labels on the train split (agreement, in eval mode; not with
+  --no-train-fit);
 * its test predictions as clusters against the test split's ground truth, the test NMI and mapped accuracy: a
   test class predicted as one cluster that the map names wrongly is a naming error of the train split's map; a
   test class predicted as a cluster that holds other terrains on the train split is a generalisation error;
@@ -53,7 +54,7 @@ def texture(images: np.ndarray) -> tuple[np.ndarray, float]:
     return x.mean((0, 2, 3)).numpy(), float(high[..., 1:-1, 1:-1].std())
 
 
-def diagnose(run: Path) -> None:
+def diagnose(run: Path, train_fit: bool = True) -> None:
     metrics = json.loads((run / "metrics.json").read_text())
     cfg = OmegaConf.create(metrics["config"])
     dm = instantiate(cfg.data, progress=False)
@@ -76,8 +77,9 @@ def diagnose(run: Path) -> None:
     k = range(result.n_clusters)
     print("pseudo labels on the train split (columns: cluster and the class the map names it):\n")
     print(table(confusion_matrix(truth, result.labels, labels=k)[:len(classes)], classes, clusters))
-    fit = predicted("train")
-    print(f"\nclassifier vs its pseudo labels on the train split: {100 * np.mean(fit == result.labels):.1f} % agree")
+    if train_fit:
+        fit = predicted("train")
+        print(f"\nclassifier vs its pseudo labels on the train split: {100 * np.mean(fit == result.labels):.1f} % agree")
     test_truth, test_pred = dm.labels("test"), predicted("test")
     print("\nclassifier on the test split (columns: predicted cluster):\n")
     print(table(confusion_matrix(test_truth, test_pred, labels=k)[:len(classes)], classes, clusters))
@@ -106,10 +108,13 @@ def diagnose(run: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", type=Path, nargs="+")
+    ap.add_argument("--no-train-fit", action="store_true",
+                    help="skip naming the train split again (the classifier's agreement with its pseudo labels), "
+                         "which takes twice the test split's time")
     args = ap.parse_args()
     torch.set_grad_enabled(False)
     for run in args.runs:
-        diagnose(run)
+        diagnose(run, train_fit=not args.no_train_fit)
 
 
 if __name__ == "__main__":

@@ -411,9 +411,14 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
     run, _ = ours_run
     logged = json.loads((run / "metrics.json").read_text())["test"]["accuracy"]
     monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
+    diagnose = importlib.import_module("classifier_diagnose")
+    monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run), "--no-train-fit"])
+    diagnose.main()
+    assert "% agree" not in capsys.readouterr().out  # the train split is not named again
     monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run)])
-    importlib.import_module("classifier_diagnose").main()
+    diagnose.main()
     out = capsys.readouterr().out
+    assert 0 <= float(re.search(r"train split: ([\d.]+) % agree", out).group(1)) <= 100
     mapped = float(re.search(r"mapped accuracy ([\d.]+) %", out).group(1))
     assert mapped == pytest.approx(logged, abs=0.051)
     share, seen, unseen = map(float, re.search(r"not taught: ([\d.]+) %; accuracy on the taught looks ([\d.]+) %, "
