@@ -109,10 +109,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("--no-train-fit", action="store_true",
-                    help="skip naming the train split again (the classifier's agreement with its pseudo labels), "
-                         "which takes twice the test split's time")
+                    help="skip naming the train split again (the classifier's agreement with its pseudo labels): "
+                         "every train frame, about twice the test split's time on a default synthetic scene")
     args = ap.parse_args()
-    torch.set_grad_enabled(False)
     for run in args.runs:
         diagnose(run, train_fit=not args.no_train_fit)
 

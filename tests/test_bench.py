@@ -4,15 +4,11 @@ bench/merge_diagnose.py: a consensus's row from its members."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
 
-from helpers import CONF
-
-sys.path.insert(0, str(Path(CONF).parent / "bench"))
-import merge_diagnose  # noqa: E402
-import pool_select  # noqa: E402
+import merge_diagnose
+import pool_select
 
 FIRST = """SH seed 1: a 70.0 (ceiling 90.0, largest 0.5, visual 0.4); b 60.0 (ceiling 90.0, largest 0.5, visual 0.4)
 NSH seed 1: a 50.0 (ceiling 80.0, largest 0.5, visual 0.4); b 80.0 (ceiling 80.0, largest 0.5, visual 0.4)

@@ -315,7 +315,6 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
 
     run, _ = ours_run
     logged = json.loads((run / "metrics.json").read_text())["cluster"]
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     importlib.import_module("select_variant").main([str(run)], only=["median x4"])
     line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("GHC seed"))
     nmi_, ceiling = map(float, re.search(r"median x4 ([\d.]+) \(ceiling ([\d.]+)", line).groups())
@@ -379,7 +378,6 @@ def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_
     from terrain.synthetic import looks_unseen_in_train
 
     run, _ = ours_run
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     monkeypatch.setattr(sys, "argv", ["classifier_seeds.py", str(run), "--seeds", "0", "--epochs", "4"])
     importlib.import_module("classifier_seeds").main()
     out = capsys.readouterr().out
@@ -410,7 +408,6 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
 
     run, _ = ours_run
     logged = json.loads((run / "metrics.json").read_text())["test"]["accuracy"]
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     diagnose = importlib.import_module("classifier_diagnose")
     monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run), "--no-train-fit"])
     diagnose.main()
@@ -421,20 +418,29 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
     assert 0 <= float(re.search(r"train split: ([\d.]+) % agree", out).group(1)) <= 100
     mapped = float(re.search(r"mapped accuracy ([\d.]+) %", out).group(1))
     assert mapped == pytest.approx(logged, abs=0.051)
+    fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
+    expected_share = 100 * looks_unseen_in_train(tiny_scene, fitted_on).mean()
+    assert 0 < expected_share < 100  # both sides have frames: neither accuracy is printed as nan
     share, seen, unseen = map(float, re.search(r"not taught: ([\d.]+) %; accuracy on the taught looks ([\d.]+) %, "
                                                 r"on the others ([\d.]+) %", out).groups())
-    fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
-    assert share == pytest.approx(100 * looks_unseen_in_train(tiny_scene, fitted_on).mean(), abs=0.051)
+    assert share == pytest.approx(expected_share, abs=0.051)
     assert mapped == pytest.approx((1 - share / 100) * seen + share / 100 * unseen, abs=0.2)
-    count = lambda block: sum(int(n) for n in re.findall(r"\((\d+) frames, mean pixel 0\.\d{3}\)", block))
+    segment = r"(\w[\w ]*?) look \d+, -?\d+ deg \((\d+) frames, mean pixel 0\.\d{3}\): (.*)"
     taught, tested = out.split("  taught (")[1].split("  tested (")
-    assert count(taught) == len(fitted_on) and count(tested) == 150
+    assert sum(int(n) for _, n, _ in re.findall(segment, taught)) == len(fitted_on)
+    tested_segments = re.findall(segment, tested)
+    assert sum(int(n) for _, n, _ in tested_segments) == 150
+    # the report names classes, not cluster ids: each segment's share named as its own terrain makes up the
+    # mapped accuracy (shares rounded to 1 %; the tiny scene has no ragged-boundary frame)
+    own = lambda terrain, shares: float(dict((m[0], m[1]) for m in re.findall(r"(\w[\w ]*?) (\d+) %", shares))
+                                        .get(terrain, 0))
+    right = sum(int(n) * own(terrain, shares) / 100 for terrain, n, shares in tested_segments)
+    assert 100 * right / 150 == pytest.approx(mapped, abs=0.6)
 
 
-def test_accuracy_by_look_pairs_each_prediction_with_its_frame(monkeypatch):
+def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
     """Predictions come in the test loop's order, by frame index: scored against their own frames' labels, split
     by the look mask, and refused where a frame was not named."""
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     from classifier_seeds import accuracy_by_look
 
     truth = np.array([0, 0, 1, 1, 2, 2])
@@ -453,15 +459,12 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame(monkeypatch):
         accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
 
 
-def test_by_segment_gives_each_segment_the_shares_of_its_own_frames(monkeypatch):
+def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():
     """classifier_seeds' per-segment report: each segment of the route (in route order, with its terrain, look and
     heading) gets the classes named on the frames of ``frames`` whose image centre lies on it; frames left out of
     ``frames`` count nowhere (a misaligned ``named`` would move shares between segments)."""
-    import sys
-
     from terrain.synthetic.route import CAMERA_LEAD_M, Route, Segment
 
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     from classifier_seeds import by_segment
 
     segments = [Segment(cls=0, look=0, heading_deg=0.0, start_m=0.0, end_m=1.0),
@@ -480,7 +483,7 @@ def test_by_segment_gives_each_segment_the_shares_of_its_own_frames(monkeypatch)
         "Tile look 1, 90 deg (2 frames, mean pixel 0.200): Tile 100 %"]
 
 
-def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monkeypatch):
+def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene):
     """A synthetic scene whose test labels were changed after it was written: its looks cannot be paired with
     its frames, and classifier_seeds says so, naming the labels file, before any fit. A frame that differs next to a
     segment boundary (the rendered strip's ragged boundaries) is only left out of the scores by look."""
@@ -488,7 +491,6 @@ def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monk
 
     from terrain.datamodules.scene import read_scene_info
 
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     import classifier_seeds
 
     info = read_scene_info(tiny_scene)
@@ -512,11 +514,10 @@ def test_classifier_seeds_refuses_labels_that_are_not_the_route(tiny_scene, monk
         classifier_seeds.test_looks_unseen(dm)
 
 
-def test_latent_factors_refuses_a_route_of_another_split(tiny_scene, monkeypatch):
+def test_latent_factors_refuses_a_route_of_another_split(tiny_scene):
     """Scoring the train split's latents against the test split's route would pair frames with the wrong floor."""
     from terrain.synthetic import split_route
 
-    monkeypatch.syspath_prepend(str(Path(CONF).parent / "bench"))
     import latent_factors
 
     features = {"audio": np.zeros((240, 2)), "visual": np.zeros((240, 2))}
