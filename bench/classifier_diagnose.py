@@ -87,8 +87,7 @@ def diagnose(run: Path, train_fit: bool = True) -> None:
           f"mapped accuracy {100 * np.mean(class_of[test_pred] == test_truth):.1f} %")
     looks = test_looks_unseen(dm)
     if looks is not None:
-        named = {"index": np.arange(len(test_pred)), "class": class_of[test_pred]}
-        by_look = accuracy_by_look(named, test_truth, *looks)
+        by_look = accuracy_by_look(class_of[test_pred], test_truth, *looks)
         print(f"\ntest frames of looks the classifier was not taught: {by_look['unseen_look_share']:.1f} %; "
               f"accuracy on the taught looks {by_look['accuracy_seen_looks']:.1f} %, on the others "
               f"{by_look['accuracy_unseen_looks']:.1f} % ({by_look['boundary_frames_left_out']} boundary frames "

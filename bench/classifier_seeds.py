@@ -58,13 +58,14 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     fit_s = time.perf_counter() - t
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
     scores = classifier.test_scores
+    named = None if looks is None else test_named(classifier.test_predictions, len(dm.labels("test")))
     if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
-        print(segment_report(dm, result, test_named(classifier.test_predictions, len(dm.labels("test")))), flush=True)
+        print(segment_report(dm, result, named), flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
             "recall": {name: round(c["recall"], 1) for name, c in scores["per_class"].items()},  # where the test errs
-            **({} if looks is None else accuracy_by_look(classifier.test_predictions, dm.labels("test"), *looks))}
+            **({} if looks is None else accuracy_by_look(named, dm.labels("test"), *looks))}
 
 
 # The labels name the segment under the image centre of the rendered strip, whose segment boundaries are slanted
@@ -142,12 +143,12 @@ def test_named(predictions: dict[str, np.ndarray], n_frames: int) -> np.ndarray:
     return predicted
 
 
-def accuracy_by_look(predictions: dict[str, np.ndarray], truth: np.ndarray, unseen: np.ndarray,
+def accuracy_by_look(named: np.ndarray, truth: np.ndarray, unseen: np.ndarray,
                      paired: np.ndarray | None = None) -> dict:
     """The test accuracy on the frames of looks the classifier was not taught and on the others (NaN where a
     side has no frames), and the share of the former, over the ``paired`` frames (default: all; see
-    test_looks_unseen); ``predictions``: TerrainClassifier.test_predictions."""
-    right = test_named(predictions, len(truth)) == truth
+    test_looks_unseen); ``named``: the class named for each test frame, in frame order (:func:`test_named`)."""
+    right = np.asarray(named) == truth
     paired = np.ones(len(truth), dtype=bool) if paired is None else paired
 
     def accuracy(frames: np.ndarray) -> float:

@@ -39,7 +39,8 @@ from sklearn.base import clone
 from scipy.spatial.distance import cdist
 from sklearn.metrics import roc_auc_score
 
-from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, agglomerate, merge_errors, nmi,
+from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, agglomerate, combine_distances,
+                                merge_errors, nmi,
                                 sequence_ceiling_nmi, sequence_ids, sequence_means)
 from terrain.clustering.affinity import standardise
 
@@ -50,7 +51,7 @@ NN_KEYS = ("audio", "visual", "image_stats")
 
 
 def combine(da: np.ndarray, dv: np.ndarray, rule: str) -> np.ndarray:
-    return {"audio": da, "visual": dv, "min": np.minimum(da, dv), "euclid": np.sqrt(da ** 2 + dv ** 2),
+    return {"audio": da, "visual": dv, "min": combine_distances(da, dv), "euclid": combine_distances(da, dv, False),
             "max": np.maximum(da, dv)}[rule]
 
 

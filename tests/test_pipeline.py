@@ -439,24 +439,26 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
 
 
 def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
-    """Predictions come in the test loop's order, by frame index: scored against their own frames' labels, split
-    by the look mask, and refused where a frame was not named."""
-    from classifier_seeds import accuracy_by_look
+    """Predictions come in the test loop's order, by frame index: test_named puts them in frame order (and refuses
+    where a frame was not named), accuracy_by_look scores them against their own frames' labels, split by the look
+    mask."""
+    from classifier_seeds import accuracy_by_look, test_named
 
     truth = np.array([0, 0, 1, 1, 2, 2])
     unseen = np.array([False, False, False, True, True, True])
     order = np.array([5, 2, 0, 4, 1, 3])  # shuffled frame indices
-    named = np.array([0, 0, 1, 0, 0, 2])[order]  # per frame: right on 0, 1, 2 and 5, wrong on 3 and 4
-    scores = accuracy_by_look({"index": order, "class": named}, truth, unseen)
+    named = test_named({"index": order, "class": np.array([0, 0, 1, 0, 0, 2])[order]}, len(truth))
+    np.testing.assert_array_equal(named, [0, 0, 1, 0, 0, 2])  # per frame: right on 0, 1, 2 and 5, wrong on 3 and 4
+    scores = accuracy_by_look(named, truth, unseen)
     assert scores == pytest.approx({"unseen_look_share": 50.0, "accuracy_seen_looks": 100.0,
                                     "accuracy_unseen_looks": 100.0 / 3, "boundary_frames_left_out": 0})
     paired = np.array([True, True, True, False, True, True])  # frame 3 on a ragged boundary: scored on neither side
-    assert accuracy_by_look({"index": order, "class": named}, truth, unseen, paired) == pytest.approx(
+    assert accuracy_by_look(named, truth, unseen, paired) == pytest.approx(
         {"unseen_look_share": 40.0, "accuracy_seen_looks": 100.0, "accuracy_unseen_looks": 50.0,
          "boundary_frames_left_out": 1})
-    assert np.isnan(accuracy_by_look({"index": order, "class": named}, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
+    assert np.isnan(accuracy_by_look(named, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
     with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(one process of several\?\)"):
-        accuracy_by_look({"index": order[:5], "class": named[:5]}, truth, unseen)
+        test_named({"index": order[:5], "class": named[order[:5]]}, len(truth))
 
 
 def test_by_segment_gives_each_segment_the_shares_of_its_own_frames():

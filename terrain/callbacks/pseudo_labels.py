@@ -192,10 +192,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                       ("lag_frames", "lag_frames_"), ("lag_gain", "lag_gain_"),
                       ("lag_at_search_bound", "lag_at_search_bound_"),
                       ("consensus_agreement", "member_agreement_")):
-        if hasattr(model, attr) and np.isfinite(float(getattr(model, attr))):
-            metrics[key] = float(getattr(model, attr))
-    if "lag_gain" not in metrics:  # no lag estimated (a fixed lag_frames): nothing was refused either
-        metrics.pop("lag_at_search_bound", None)
+        value = getattr(model, attr, None)  # None or NaN: not measured by this clusterer (e.g. a fixed lag)
+        if value is not None and np.isfinite(float(value)):
+            metrics[key] = float(value)
     for modality, value in getattr(model, "structure_", {}).items():  # deciders="auto": why eq. 3 read what it read
         if np.isfinite(value):
             metrics[f"structure_{modality}"] = float(value)

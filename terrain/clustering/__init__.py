@@ -5,7 +5,7 @@ Each step stands alone (``sequences``, ``affinity``, ``agglomerative``, ``mixtur
 explains.
 """
 
-from terrain.clustering.affinity import concat_distance, pairwise_distances, switching_distance
+from terrain.clustering.affinity import combine_distances, concat_distance, pairwise_distances, switching_distance
 from terrain.clustering.agglomerative import agglomerate, weighted_silhouette
 from terrain.clustering.consensus import ConsensusClustering
 from terrain.clustering.diagnostics import merge_errors, sequence_ceiling_nmi, visual_share
@@ -17,7 +17,7 @@ from terrain.clustering.sequences import merge_short_sequences, sequence_bounds,
 from terrain.clustering.structure import cluster_structure
 
 __all__ = [
-    "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
+    "combine_distances", "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
     "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap",
     "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",

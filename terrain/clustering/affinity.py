@@ -45,27 +45,32 @@ def standardise(X) -> np.ndarray:
     return (X - X.mean(0)) / (X.std(0) + 1e-12) / np.sqrt(X.shape[1])
 
 
+def combine_distances(da: np.ndarray, dv: np.ndarray, switching: bool = True) -> np.ndarray:
+    """Two modalities' (scaled) distances as one: eq. 3's minimum, or without switching sqrt(da^2 + dv^2), which
+    for unscaled distances is the Euclidean distance over the concatenation [za, zv]."""
+    return np.minimum(da, dv) if switching else np.sqrt(da ** 2 + dv ** 2)
+
+
 def switching_distance(za, zv, scale: str = "none") -> np.ndarray:
     """d(Si, Sj) = min(||za_i - za_j||, ||zv_i - zv_j||): two sequences are close if either modality says so.
 
     >>> switching_distance([[0.0], [1.0], [10.0]], [[0.0], [5.0], [2.0]]).tolist()
     [[0.0, 1.0, 2.0], [1.0, 0.0, 3.0], [2.0, 3.0, 0.0]]
     """
-    za, zv = as_features(za, "za"), as_features(zv, "zv")
-    if len(za) != len(zv):
-        raise ValueError(f"za and zv must have one row per sequence each, got {len(za)} and {len(zv)}")
-    return np.minimum(pairwise_distances(za, scale), pairwise_distances(zv, scale))
+    return combine_distances(*_modality_distances(za, zv, scale), switching=True)
 
 
 def concat_distance(za, zv, scale: str = "none") -> np.ndarray:
-    """The paper's "w/o feature switching": one Euclidean distance over [za, zv]."""
+    """The paper's "w/o feature switching": one Euclidean distance over [za, zv] (with ``scale``, over the two
+    modalities' scaled distances, combined as a concatenation would combine them)."""
+    return combine_distances(*_modality_distances(za, zv, scale), switching=False)
+
+
+def _modality_distances(za, zv, scale: str) -> tuple[np.ndarray, np.ndarray]:
     za, zv = as_features(za, "za"), as_features(zv, "zv")
     if len(za) != len(zv):
         raise ValueError(f"za and zv must have one row per sequence each, got {len(za)} and {len(zv)}")
-    if scale == "none":
-        return pairwise_distances(np.hstack([za, zv]))
-    # with scaling, combine the scaled per-modality distances the way a concatenation would
-    return np.sqrt(pairwise_distances(za, scale) ** 2 + pairwise_distances(zv, scale) ** 2)
+    return pairwise_distances(za, scale), pairwise_distances(zv, scale)
 
 
 class DistanceScale:

@@ -79,7 +79,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     member_agreement_ : float
         Mean NMI between two members' labels (100 = every fit agrees; a low value says the consensus had to
         arbitrate).
-    lag_frames_, lag_gain_, lag_at_search_bound_ : int, float, bool
+    lag_frames_, lag_gain_, lag_at_search_bound_ : int, float, bool or None
         The camera-wheel lag the members applied, its estimate's gain and whether the estimate was refused at the
         search bound (the first member's attributes): with ``lag_frames="auto"`` the first member estimates it and
         the others apply that estimate.
@@ -150,7 +150,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
-        self.lag_at_search_bound_ = bool(getattr(self.members_[0], "lag_at_search_bound_", False))
+        self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
         self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
         return self._combine(recording_ids)

@@ -20,7 +20,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import as_features, check_positive_int_or_none
-from terrain.clustering.affinity import SCALES, DistanceScale, standardise
+from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
@@ -81,9 +81,7 @@ class _SequenceDistance:
         return da, dv
 
     def combine(self, da: np.ndarray, dv: np.ndarray) -> np.ndarray:
-        """Eq. 3's minimum, or without switching sqrt(da^2 + dv^2): unscaled, the Euclidean distance over
-        [za, zv]."""
-        return np.minimum(da, dv) if self.switching else np.sqrt(da ** 2 + dv ** 2)
+        return combine_distances(da, dv, self.switching)
 
     def _scaled(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if np.array_equal(rows, cols):  # the matrix that is clustered: exact distances, zero diagonal
@@ -216,8 +214,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The lag applied (estimated when ``lag_frames="auto"``).
     lag_gain_ : float
         NMI gain of the estimated lag over none (NaN unless estimated).
-    lag_at_search_bound_ : bool
-        The estimate landed on ``max_lag_frames`` and was refused (lag 0 applied, with a warning).
+    lag_at_search_bound_ : bool or None
+        The estimate landed on ``max_lag_frames`` and was refused (lag 0 applied, with a warning); None unless
+        estimated (a fixed lag: nothing was refused, and nothing is logged).
     deciders_ : str
         The modalities that decided eq. 3 ("both", "audio" or "visual"; resolved when ``deciders="auto"``).
     structure_ : dict
@@ -322,7 +321,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
             za, zv = standardise(za), standardise(zv)
-        self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = self.lag_frames, float("nan"), False
+        self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = self.lag_frames, float("nan"), None
         if self.lag_frames == "auto":
             k = self._working_clusters()
             shortest = min(b.stop - b.start for b in blocks)
