@@ -438,6 +438,27 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
     assert 100 * right / 150 == pytest.approx(mapped, abs=0.6)
 
 
+def test_classifier_diagnose_refuses_pseudo_labels_the_classifier_was_not_trained_on(ours_run, tmp_path,
+                                                                                      monkeypatch):
+    """Stage 1 made again after the fit can rename the clusters: the saved classifier's own map must match
+    pseudo_labels.npz's, or every class it names would be read under the wrong name."""
+    import importlib
+    import shutil
+    import sys
+
+    from terrain.callbacks import PseudoLabels
+
+    run = tmp_path / "run"
+    shutil.copytree(ours_run[0], run)
+    saved = PseudoLabels.load(run / "checkpoints" / "pseudo_labels.npz")
+    saved.class_map.mapping_ = saved.class_map.mapping_[::-1].copy()  # another naming of the same clusters
+    saved.save(run / "checkpoints" / "pseudo_labels.npz")
+    monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run), "--no-train-fit"])
+    with pytest.raises(ValueError, match=r"run: checkpoints/classifier\.ckpt names its clusters .*, "
+                                         r"checkpoints/pseudo_labels\.npz .*not the pseudo labels it was trained on"):
+        importlib.import_module("classifier_diagnose").main()
+
+
 def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
     """Predictions come in the test loop's order, by frame index: test_named puts them in frame order (and refuses
     where a frame was not named), accuracy_by_look scores them against their own frames' labels, split by the look
