@@ -42,7 +42,9 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
     return name, [o for o in overrides.split(",") if o] if overrides else []
 
 
-def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
+def fit_and_test(cfg, result: PseudoLabels, seed: int, shown: set[str] | None = None) -> dict:
+    """One fit and its test on ``result``; on a synthetic scene it prints the per-segment report (what the
+    pseudo labels taught only where it was not printed before: ``shown`` holds the blocks printed)."""
     dm = instantiate(cfg.data, progress=False)
     dm.prepare_data()
     dm.setup()
@@ -60,7 +62,12 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int) -> dict:
     scores = classifier.test_scores
     named = None if looks is None else test_named(classifier.test_predictions, len(dm.labels("test")))
     if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
-        print(segment_report(dm, result, named), flush=True)
+        blocks = segment_blocks(dm, result, named)
+        shown = set() if shown is None else shown
+        taught_before = blocks["train"] in shown  # the same fit frames and pseudo labels as an earlier fit
+        shown.add(blocks["train"])
+        print(("  taught: as printed above for this run\n" if taught_before else blocks["train"] + "\n")
+              + blocks["test"], flush=True)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
@@ -122,15 +129,21 @@ def segment_report(dm, result: PseudoLabels, test_class: np.ndarray) -> str:
     """Per segment of a synthetic scene's routes (by_segment): what the pseudo labels taught on the frames the
     classifier fits on (under the Hungarian map) and what it named on the test frames (``test_class``, a class
     index per test frame, in frame order), each segment with its crops' mean pixel value (0-1)."""
+    blocks = segment_blocks(dm, result, test_class)
+    return blocks["train"] + "\n" + blocks["test"]
+
+
+def segment_blocks(dm, result: PseudoLabels, test_class: np.ndarray) -> dict[str, str]:
+    """segment_report's two blocks: ``train`` (what was taught) and ``test`` (what was named)."""
     fit, test = dm.fit_indices("classifier"), np.arange(len(test_class))
     named = {"train": np.asarray(result.cluster_to_class())[result.labels[fit]], "test": test_class}
-    blocks = []
+    blocks = {}
     for split, frames, what in (("train", fit, "taught (fit frames, pseudo labels' named class"),
                                 ("test", test, "tested (test frames, the classifier's named class")):
         brightness = dm.splits[split].images[frames].mean(axis=(1, 2, 3)) / 255.0  # the crops, 0-1
         lines = by_segment(split_route(dm.scene.root, split), named[split], frames, dm.classes, brightness)
-        blocks.append(f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines))
-    return "\n".join(blocks)
+        blocks[split] = f"  {what}; mean pixel value 0-1):\n    " + "\n    ".join(lines)
+    return blocks
 
 
 def test_named(predictions: dict[str, np.ndarray], n_frames: int) -> np.ndarray:
@@ -174,6 +187,7 @@ def main() -> None:
           f"pseudo labels' mapped accuracy {result.metrics.get('mapped_accuracy', float('nan')):.1f} %, "
           f"torch threads {torch.get_num_threads()}", flush=True)
     rows: dict[str, dict[int, dict]] = {name: {} for name in variants}
+    shown: set[str] = set()
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             for name, overrides in variants.items():
@@ -182,7 +196,7 @@ def main() -> None:
                 cfg.save_checkpoints = False
                 cfg.logger = None
                 cfg.trainer.enable_progress_bar = False
-                rows[name][seed] = fit_and_test(cfg, result, seed)
+                rows[name][seed] = fit_and_test(cfg, result, seed, shown)
                 print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
     print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
           + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) "

@@ -371,16 +371,20 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
 @pytest.mark.slow
 def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_scene, monkeypatch, capsys):
     """bench/classifier_seeds.py on a synthetic run prints the share of test frames of looks the classifier was
-    not taught (those of the frames it fits on) and the accuracy on either side, which make up the test accuracy."""
+    not taught (those of the frames it fits on) and the accuracy on either side, which make up the test accuracy;
+    what the pseudo labels taught is printed once for fits on the same frames."""
     import importlib
     import sys
 
     from terrain.synthetic import looks_unseen_in_train
 
     run, _ = ours_run
-    monkeypatch.setattr(sys, "argv", ["classifier_seeds.py", str(run), "--seeds", "0", "--epochs", "4"])
+    monkeypatch.setattr(sys, "argv", ["classifier_seeds.py", str(run), "--seeds", "0", "--epochs", "4",
+                                      "--variant", "config=", "--variant", "plain=model.classifier.augment=false"])
     importlib.import_module("classifier_seeds").main()
     out = capsys.readouterr().out
+    assert out.count("  taught (") == 1 and out.count("  taught: as printed above for this run") == 1
+    assert out.count("  tested (") == 2
     row = next(l for l in out.splitlines() if l.startswith("| config |"))
     fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
     # the per-segment report covers every fit frame and every test frame once
