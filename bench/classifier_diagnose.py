@@ -67,7 +67,8 @@ def diagnose(run: Path, train_fit: bool = True) -> None:
     trained_map = model.hparams.get("cluster_to_class")
     if trained_map is not None and list(trained_map) != class_of.tolist():  # pseudo labels made again after the fit
         raise ValueError(f"{run}: checkpoints/classifier.ckpt names its clusters {list(trained_map)}, "
-                         f"checkpoints/pseudo_labels.npz {class_of.tolist()}: not the pseudo labels it was trained on")
+                         f"checkpoints/pseudo_labels.npz {class_of.tolist()}: not the naming it was trained with "
+                         "(stage 1 made again after the fit?)")
     clusters = [f"c{k} ({classes[class_of[k]]})" for k in range(result.n_clusters)]
     print(f"\n## {run}: {dm.scene.name}, seed {metrics['seed']}, {metrics['experiment']}; "
           f"pseudo-label NMI {metrics['cluster'].get('nmi', float('nan')):.1f}, "

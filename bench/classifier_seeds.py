@@ -42,9 +42,10 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
     return name, [o for o in overrides.split(",") if o] if overrides else []
 
 
-def fit_and_test(cfg, result: PseudoLabels, seed: int, shown: set[str] | None = None) -> dict:
-    """One fit and its test on ``result``; on a synthetic scene it prints the per-segment report (what the
-    pseudo labels taught only where it was not printed before: ``shown`` holds the blocks printed)."""
+def fit_and_test(cfg, result: PseudoLabels, seed: int, label: str, shown: dict[str, str]) -> dict:
+    """One fit (``label``, e.g. "seed 0 quarter") and its test on ``result``; on a synthetic scene it prints the
+    per-segment report, what the pseudo labels taught only where no earlier fit printed the same block
+    (``shown``: block -> the fit that printed it)."""
     dm = instantiate(cfg.data, progress=False)
     dm.prepare_data()
     dm.setup()
@@ -60,19 +61,19 @@ def fit_and_test(cfg, result: PseudoLabels, seed: int, shown: set[str] | None = 
     fit_s = time.perf_counter() - t
     make_trainer(cfg, "classifier", [], fitting=False).test(classifier, datamodule=dm, verbose=False)
     scores = classifier.test_scores
-    named = None if looks is None else test_named(classifier.test_predictions, len(dm.labels("test")))
+    by_look = {}
     if looks is not None:  # where the classifier errs, segment by segment, beside what its pseudo labels taught
+        named = test_named(classifier.test_predictions, len(dm.labels("test")))
         blocks = segment_blocks(dm, result, named)
-        shown = set() if shown is None else shown
-        taught_before = blocks["train"] in shown  # the same fit frames and pseudo labels as an earlier fit
-        shown.add(blocks["train"])
-        print(("  taught: as printed above for this run\n" if taught_before else blocks["train"] + "\n")
-              + blocks["test"], flush=True)
+        first = shown.setdefault(blocks["train"], label)  # the same fit frames and pseudo labels as an earlier fit
+        print((blocks["train"] if first == label else f"  taught: as for {first} above") + "\n" + blocks["test"],
+              flush=True)
+        by_look = accuracy_by_look(named, dm.labels("test"), *looks)
     return {"accuracy": scores["accuracy"], "macro_f1": scores["macro_f1"],
             # the diagnostic many-to-one naming (NaN for pseudo labels saved before it existed)
             "accuracy_majority_map": scores.get("accuracy_majority_map", float("nan")), "fit_s": fit_s,
             "recall": {name: round(c["recall"], 1) for name, c in scores["per_class"].items()},  # where the test errs
-            **({} if looks is None else accuracy_by_look(named, dm.labels("test"), *looks))}
+            **by_look}
 
 
 # The labels name the segment under the image centre of the rendered strip, whose segment boundaries are slanted
@@ -161,6 +162,8 @@ def accuracy_by_look(named: np.ndarray, truth: np.ndarray, unseen: np.ndarray,
     """The test accuracy on the frames of looks the classifier was not taught and on the others (NaN where a
     side has no frames), and the share of the former, over the ``paired`` frames (default: all; see
     test_looks_unseen); ``named``: the class named for each test frame, in frame order (:func:`test_named`)."""
+    if len(named) != len(truth):
+        raise ValueError(f"{len(named)} named frames for {len(truth)} test frames")
     right = np.asarray(named) == truth
     paired = np.ones(len(truth), dtype=bool) if paired is None else paired
 
@@ -187,7 +190,7 @@ def main() -> None:
           f"pseudo labels' mapped accuracy {result.metrics.get('mapped_accuracy', float('nan')):.1f} %, "
           f"torch threads {torch.get_num_threads()}", flush=True)
     rows: dict[str, dict[int, dict]] = {name: {} for name in variants}
-    shown: set[str] = set()
+    shown: dict[str, str] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             for name, overrides in variants.items():
@@ -196,7 +199,7 @@ def main() -> None:
                 cfg.save_checkpoints = False
                 cfg.logger = None
                 cfg.trainer.enable_progress_bar = False
-                rows[name][seed] = fit_and_test(cfg, result, seed, shown)
+                rows[name][seed] = fit_and_test(cfg, result, seed, f"seed {seed} {name}", shown)
                 print(f"seed {seed} {name}: {rows[name][seed]}", flush=True)
     print("\n| variant | overrides | " + " | ".join(f"seed {s}" for s in args.seeds)
           + " | mean ± sd | paired diff. mean ± sd | majority-map mean (diagnostic) | fit s (median) "

@@ -70,7 +70,7 @@ def main(roots: list[str], clusterer_path: Path) -> None:
             with warnings.catch_warnings():  # the refusal at the search bound is marked in the table instead
                 warnings.filterwarnings("ignore", message="the camera-wheel lag estimate is at the search bound")
                 fitted = clusterer.fit(features, **drives)
-            return fitted, bool(getattr(fitted, "lag_at_search_bound_", False))
+            return fitted, bool(fitted.lag_at_search_bound_)  # None: no lag estimated, nothing refused
 
         def member_nmi(fitted) -> list[float]:
             return [nmi(truth, m.labels_) for m in getattr(fitted, "members_", [])]

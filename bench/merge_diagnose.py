@@ -51,7 +51,8 @@ NN_KEYS = ("audio", "visual", "image_stats")
 
 
 def combine(da: np.ndarray, dv: np.ndarray, rule: str) -> np.ndarray:
-    return {"audio": da, "visual": dv, "min": combine_distances(da, dv), "euclid": combine_distances(da, dv, False),
+    return {"audio": da, "visual": dv, "min": combine_distances(da, dv, switching=True),
+            "euclid": combine_distances(da, dv, switching=False),
             "max": np.maximum(da, dv)}[rule]
 
 

@@ -383,7 +383,7 @@ def test_classifier_seeds_runs_through_with_the_accuracy_by_look(ours_run, tiny_
                                       "--variant", "config=", "--variant", "plain=model.classifier.augment=false"])
     importlib.import_module("classifier_seeds").main()
     out = capsys.readouterr().out
-    assert out.count("  taught (") == 1 and out.count("  taught: as printed above for this run") == 1
+    assert out.count("  taught (") == 1 and out.count("  taught: as for seed 0 config above") == 1
     assert out.count("  tested (") == 2
     row = next(l for l in out.splitlines() if l.startswith("| config |"))
     fitted_on = np.arange(0, 216, 8)  # debug=fast: the first 90 % of the 240 train frames, every 8th
@@ -442,6 +442,7 @@ def test_classifier_diagnose_explains_the_finished_runs_test_accuracy(ours_run, 
     assert 100 * right / 150 == pytest.approx(mapped, abs=0.6)
 
 
+@pytest.mark.slow
 def test_classifier_diagnose_refuses_pseudo_labels_the_classifier_was_not_trained_on(ours_run, tmp_path,
                                                                                       monkeypatch):
     """Stage 1 made again after the fit can rename the clusters: the saved classifier's own map must match
@@ -455,11 +456,13 @@ def test_classifier_diagnose_refuses_pseudo_labels_the_classifier_was_not_traine
     run = tmp_path / "run"
     shutil.copytree(ours_run[0], run)
     saved = PseudoLabels.load(run / "checkpoints" / "pseudo_labels.npz")
+    trained = saved.cluster_to_class()
     saved.class_map.mapping_ = saved.class_map.mapping_[::-1].copy()  # another naming of the same clusters
+    assert saved.cluster_to_class() != trained
     saved.save(run / "checkpoints" / "pseudo_labels.npz")
     monkeypatch.setattr(sys, "argv", ["classifier_diagnose.py", str(run), "--no-train-fit"])
     with pytest.raises(ValueError, match=r"run: checkpoints/classifier\.ckpt names its clusters .*, "
-                                         r"checkpoints/pseudo_labels\.npz .*not the pseudo labels it was trained on"):
+                                         r"checkpoints/pseudo_labels\.npz .*: not the naming it was trained with"):
         importlib.import_module("classifier_diagnose").main()
 
 

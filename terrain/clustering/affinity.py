@@ -45,7 +45,7 @@ def standardise(X) -> np.ndarray:
     return (X - X.mean(0)) / (X.std(0) + 1e-12) / np.sqrt(X.shape[1])
 
 
-def combine_distances(da: np.ndarray, dv: np.ndarray, switching: bool = True) -> np.ndarray:
+def combine_distances(da: np.ndarray, dv: np.ndarray, *, switching: bool) -> np.ndarray:
     """Two modalities' (scaled) distances as one: eq. 3's minimum, or without switching sqrt(da^2 + dv^2), which
     for unscaled distances is the Euclidean distance over the concatenation [za, zv]."""
     return np.minimum(da, dv) if switching else np.sqrt(da ** 2 + dv ** 2)

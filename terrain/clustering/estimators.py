@@ -80,9 +80,6 @@ class _SequenceDistance:
             dv = np.full_like(dv, np.inf)
         return da, dv
 
-    def combine(self, da: np.ndarray, dv: np.ndarray) -> np.ndarray:
-        return combine_distances(da, dv, self.switching)
-
     def _scaled(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if np.array_equal(rows, cols):  # the matrix that is clustered: exact distances, zero diagonal
             return (self.audio.transform(cdist(self.ma[rows], self.ma[cols]), True),
@@ -99,7 +96,7 @@ class _SequenceDistance:
         return out[0], out[1]
 
     def __call__(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        return self.combine(*self.parts(rows, cols))
+        return combine_distances(*self.parts(rows, cols), switching=self.switching)
 
 
 def _dense(labels: np.ndarray) -> np.ndarray:
@@ -359,9 +356,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         ia = np.flatnonzero(anchors)
         at = np.ix_(*2 * [np.searchsorted(distance.reference, ia)])
         labels = np.empty(len(counts), dtype=np.int64)
-        labels[ia] = agglomerate(distance.combine(reference_parts[0][at], reference_parts[1][at]), self.n_clusters,
-                                 self.linkage, counts[ia], self.max_clusters, self.min_cluster_share)
-        del reference_parts  # up to 2 x 32 MB, not held through the join
+        merged = combine_distances(reference_parts[0][at], reference_parts[1][at], switching=self.switching)
+        labels[ia] = agglomerate(merged, self.n_clusters, self.linkage, counts[ia], self.max_clusters,
+                                 self.min_cluster_share)
+        del reference_parts, merged  # up to 3 x 32 MB, not held through the join
         rest = np.flatnonzero(~anchors)  # the others join the cluster they are closest to on average
         labels[rest] = join_nearest(lambda rows: distance(rows, ia), rest, labels[ia])
         self.sequence_labels_ = labels
