@@ -1,10 +1,12 @@
 """bench/pool_select.py: pooling select_variant outputs of disjoint run sets (how RESULTS pools development seeds);
-bench/merge_diagnose.py: a consensus's row from its members."""
+bench/merge_diagnose.py: a consensus's row from its members; bench/untaught_headings.py: which headings a split
+lacks."""
 
 from __future__ import annotations
 
 import sys
 
+import numpy as np
 import pytest
 
 import merge_diagnose
@@ -55,3 +57,24 @@ def test_a_consensus_row_pools_the_members_shares_over_their_wrong_pairs():
     assert row["nmi"] == pytest.approx(60.0) and row["visual_share_w"] == pytest.approx(0.5)
     assert row["wrong_merge_pairs"] == pytest.approx(0.2) and row["wrong_merge_visual_share"] == pytest.approx(0.75)
     assert row["wrong_split_visual_share"] == pytest.approx(0.5)
+
+
+def test_untaught_headings_lists_a_look_shown_only_at_another_angle_modulo_90(monkeypatch):
+    """A look taught at 0 deg is taught at 90 and 180 too (quarter turns); shown at 45 deg it is not. Looks the
+    train split never shows are left out (the split by look counts them); a look shown at its taught angle is not
+    listed."""
+    import untaught_headings
+    from terrain.synthetic import Route, Segment
+    from terrain.synthetic.route import CAMERA_LEAD_M
+
+    def route(layout):  # (cls, look, heading) per 1 m segment, one frame per segment at the image centre
+        segments = [Segment(cls=c, look=k, heading_deg=h, start_m=float(i), end_m=i + 1.0)
+                    for i, (c, k, h) in enumerate(layout)]
+        wheel = np.arange(len(layout)) + 0.5 - CAMERA_LEAD_M
+        return Route(segments, wheel, np.ones(len(layout)), wheel, np.ones(len(layout)))
+
+    routes = {"train": route([(0, 0, 0.0), (1, 1, 45.0), (0, 0, 90.0)]),
+              "test": route([(0, 0, 45.0), (0, 0, 180.0), (1, 1, 45.0), (1, 0, 0.0), (0, 0, 45.0)])}
+    monkeypatch.setattr(untaught_headings, "planned_route", lambda name, split, *args: routes[split])
+    assert untaught_headings.untaught_headings("WH", 0) == [
+        "Tile look 0 at 45 deg: 2 test frames (taught at [0] deg)"]  # WH's classes: Tile, Carpet, Linoleum

@@ -26,9 +26,10 @@ from terrain.synthetic.library import CLASS_LIBRARY, SCENE_CLASSES, TerrainClass
 from terrain.synthetic.looks import Look
 from terrain.synthetic.route import AUDIO_RATE, FPS, Route, Segment, make_route
 from terrain.synthetic.scene import (GENERATOR_VERSION, SIZES, generate_scene, looks_unseen_in_train, simulate_split,
-                                    split_route, synthetic_scene_dir, true_camera_lag_frames)
+                                    planned_route, split_route, synthetic_scene_dir,
+                                    true_camera_lag_frames)
 from terrain.synthetic.sounds import Sound
 
 __all__ = ["AUDIO_RATE", "CLASS_LIBRARY", "FPS", "GENERATOR_VERSION", "Look", "Route", "SCENE_CLASSES", "SIZES",
            "Segment", "Sound", "TerrainClass", "generate_scene", "looks_unseen_in_train", "make_route", "simulate_split",
-           "split_route", "synthetic_scene_dir", "true_camera_lag_frames"]
+           "planned_route", "split_route", "synthetic_scene_dir", "true_camera_lag_frames"]

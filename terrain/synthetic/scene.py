@@ -123,10 +123,21 @@ def split_route(scene_dir: str | Path, split: str) -> Route | None:
     if meta.get("generator_version") != GENERATOR_VERSION:
         raise ValueError(f"{Path(scene_dir) / 'scene.yaml'}: written by generator version "
                          f"{meta.get('generator_version')!r}, this is version {GENERATOR_VERSION}")
-    nz = get_nuisance(meta.get("nuisance", "hard"))  # scenes from before the presets are the hard generator
-    return make_route(np.random.default_rng(_split_seed(meta["seed"], info.name, split)),
-                      [CLASS_LIBRARY[c] for c in info.classes], meta["frames"][split],
-                      nz.segment_m or SIZES[meta["size"]]["segment_m"], nz=nz)
+    # scenes from before the presets are the hard generator
+    return planned_route(info.name, split, meta["size"], meta["seed"], meta.get("nuisance", "hard"),
+                         tuple(info.classes), meta["frames"][split])
+
+
+def planned_route(name: str, split: str, size: str = "default", seed: int = 0, nuisance: str = "hard",
+                  classes: tuple[str, ...] | None = None, n_frames: int | None = None) -> Route:
+    """The route (segments, speed, wheel position per frame) that :func:`generate_scene` with these settings draws
+    for ``split``, simulated without writing or rendering anything (e.g. to find scene seeds whose test split
+    shows a look the train split lacks)."""
+    nz = get_nuisance(nuisance)
+    classes = SCENE_CLASSES[name] if classes is None else classes
+    return make_route(np.random.default_rng(_split_seed(seed, name, split)), [CLASS_LIBRARY[c] for c in classes],
+                      SIZES[size][split] if n_frames is None else n_frames, nz.segment_m or SIZES[size]["segment_m"],
+                      nz=nz)
 
 
 def true_camera_lag_frames(scene_dir: str | Path, split: str) -> int | None:
