@@ -78,3 +78,31 @@ def test_untaught_headings_lists_a_look_shown_only_at_another_angle_modulo_90(mo
     monkeypatch.setattr(untaught_headings, "planned_route", lambda name, split, *args: routes[split])
     assert untaught_headings.untaught_headings("WH", 0) == [
         "Tile look 0 at 45 deg: 2 test frames (taught at [0] deg)"]  # WH's classes: Tile, Carpet, Linoleum
+
+
+def test_audio_speed_takes_the_speed_out_of_features_that_follow_it_more_than_the_terrain():
+    """Features whose first coefficient follows the speed (loudness) far more than the rest follow the terrain:
+    K-means on all of them splits the drive by speed; without c0, or with the speed's linear fit removed, it finds
+    the terrain, and the residual keeps no variance the speed explains. A route of another length is refused."""
+    import audio_speed
+    from terrain.synthetic import Route, Segment
+
+    frames_per_segment, n_segments = 20, 10
+    segments = [Segment(cls=i % 2, look=0, heading_deg=0.0, start_m=float(i), end_m=i + 1.0) for i in range(n_segments)]
+    wheel = np.repeat(np.arange(n_segments), frames_per_segment) + np.tile(
+        np.linspace(0.05, 0.95, frames_per_segment), n_segments)
+    speed = np.where(np.tile(np.arange(frames_per_segment), n_segments) < frames_per_segment // 2, 1.0, 2.0)
+    route = Route(segments, wheel, speed, wheel, speed)
+    terrain = np.repeat(np.arange(n_segments) % 2, frames_per_segment)
+    noise = np.random.default_rng(0).normal(0, 0.01, (len(speed), 3))
+    mfcc = np.c_[10 * speed, 0.5 * terrain, -0.5 * terrain, np.zeros(len(speed))] + np.c_[np.zeros(len(speed)), noise]
+
+    out = audio_speed.variants(mfcc, speed)
+    assert list(out) == list(audio_speed.VARIANTS)
+    np.testing.assert_array_equal(out["without c0"], mfcc[:, 1:])
+    as_is, no_c0, regressed = (audio_speed.scores(out[v], route, 2) for v in audio_speed.VARIANTS)
+    assert as_is["kmeans_speed_nmi"] > 99 and as_is["kmeans_terrain_nmi"] < 1
+    assert no_c0["kmeans_terrain_nmi"] > 99 and regressed["kmeans_terrain_nmi"] > 99
+    assert abs(regressed["speed_r2"]) < 1e-6 and as_is["speed_r2"] > 90
+    with pytest.raises(ValueError, match="the route has 200 frames, the features 199"):
+        audio_speed.scores(mfcc[:-1], route, 2)
