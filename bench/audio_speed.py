@@ -14,7 +14,8 @@ on the standardised MFCCs of each scene's train split before anything is trained
 
 For each it prints the share of the features' variance explained by the terrain under the wheel and by the speed
 (bench/latent_factors.py's measure) and the NMI of K-means (K = classes) against the terrain and against
-faster/slower than the drive's median. Ground truth and the route are used only to score: a development tool.
+faster/slower than the drive's median; per scene also the share of the speed's own variance that the terrain
+explains (where the platform is pushed at another speed on each terrain, removing the speed removes terrain). Ground truth and the route are used only to score: a development tool.
 """
 
 from __future__ import annotations
@@ -61,6 +62,12 @@ def scores(features: np.ndarray, route: Route, n_classes: int, seed: int = 0) ->
             "kmeans_terrain_nmi": nmi(heard, labels), "kmeans_speed_nmi": nmi(faster, labels)}
 
 
+def terrain_share_of_speed(route: Route, n_classes: int) -> float:
+    """R^2 (x100) of the frames' speed on the one-hot terrain under the wheel."""
+    heard = np.array([s.cls for s in route.segments])[route.frame_wheel_segment]
+    return explained(route.frame_speed[:, None], np.eye(n_classes)[heard])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="scene seeds (development: 1-5)")
@@ -79,6 +86,8 @@ def main() -> None:
             dm.setup()
             mfcc = (dm.splits["train"].mfcc - dm.mfcc_mean) / dm.mfcc_std  # as the audio VAE is fed
             route = split_route(dm.scene.root, "train")
+            print(f"| {name} {seed} | (the terrain's share of the speed: "
+                  f"{terrain_share_of_speed(route, dm.num_classes):.1f} %) | | | | |")
             for variant, features in variants(mfcc, route.frame_speed).items():
                 row = scores(features, route, dm.num_classes)
                 rows[variant].append(row)

@@ -106,3 +106,7 @@ def test_audio_speed_takes_the_speed_out_of_features_that_follow_it_more_than_th
     assert abs(regressed["speed_r2"]) < 1e-6 and as_is["speed_r2"] > 90
     with pytest.raises(ValueError, match="the route has 200 frames, the features 199"):
         audio_speed.scores(mfcc[:-1], route, 2)
+    # the speed alternates within every segment: the terrain explains none of it; a speed set by terrain, all
+    assert abs(audio_speed.terrain_share_of_speed(route, 2)) < 1e-6
+    by_terrain = Route(segments, wheel, speed, wheel, 1.0 + terrain)
+    assert audio_speed.terrain_share_of_speed(by_terrain, 2) > 99.99
