@@ -45,27 +45,37 @@ def explained(latent: np.ndarray, regressors: np.ndarray) -> float:
     return 100 * float(r2_score(latent, fitted, multioutput="variance_weighted"))
 
 
+def speed_terms(speed: np.ndarray) -> np.ndarray:
+    """The speed's regressors: v and v^2."""
+    return np.c_[speed, speed ** 2]
+
+
+def modality_scores(key: str, features: np.ndarray, terrain: np.ndarray, route: Route, n_classes: int,
+                    seed: int) -> dict[str, float]:
+    """One representation of modality ``key`` (audio, visual) of one split (frames x dimensions) against the
+    terrain it senses (a class per frame) and the route's speed: the variance each explains (``terrain_r2``,
+    ``speed_r2``), and the NMI of K-means as the ``*_kmeans`` baselines run it against that terrain
+    (``kmeans_nmi``) and against faster or slower than the drive's median speed (``kmeans_speed_nmi``: does it
+    split the drive by how fast it went?)."""
+    if len(route.frame_speed) != len(features):
+        raise ValueError(f"the route has {len(route.frame_speed)} frames, the features {len(features)}: not this "
+                         "split's route")
+    labels = FrameClustering("kmeans", [key], n_classes, random_state=seed).fit_predict(
+        {key: np.asarray(features, dtype=np.float32)})
+    faster = (route.frame_speed > np.median(route.frame_speed)).astype(np.int64)
+    return {"terrain_r2": explained(features, np.eye(n_classes)[terrain]),
+            "speed_r2": explained(features, speed_terms(route.frame_speed)),
+            "kmeans_nmi": nmi(terrain, labels), "kmeans_speed_nmi": nmi(faster, labels)}
+
+
 def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed: int) -> dict[str, float]:
-    """The COLUMNS of one run: each latent's variance explained by the terrain it senses and by the speed, and its
-    K-means NMI against that terrain (the audio_kmeans / visual_kmeans baselines' clustering, on the raw latent)."""
-    n = len(features["audio"])
-    if len(route.frame_speed) != n:
-        raise ValueError(f"the route has {len(route.frame_speed)} frames, the encoded split {n}: not this split's route")
-    segment_class = np.array([s.cls for s in route.segments])
-    heard = segment_class[route.frame_wheel_segment]
-    seen = route.frame_camera_class
-    speed_terms = np.c_[route.frame_speed, route.frame_speed ** 2]
+    """The COLUMNS of one run: each latent's scores against the terrain it senses (under the wheel for z_audio, at
+    the image centre for z_visual) and the speed."""
     out = {}
-    for key, terrain_labels in (("audio", heard), ("visual", seen)):
-        one_hot = np.eye(n_classes)[terrain_labels]
-        out[f"{key}_terrain_r2"] = explained(features[key], one_hot)
-        out[f"{key}_speed_r2"] = explained(features[key], speed_terms)
-        labels = FrameClustering("kmeans", [key], n_classes, random_state=seed).fit_predict(features)
-        out[f"{key}_kmeans_nmi"] = nmi(terrain_labels, labels)
-        if key == "audio":  # does the audio's clustering split the drive into its faster and slower stretches?
-            faster = (route.frame_speed > np.median(route.frame_speed)).astype(np.int64)
-            out["audio_kmeans_speed_nmi"] = nmi(faster, labels)
-    return out
+    for key, terrain in (("audio", route.frame_wheel_class), ("visual", route.frame_camera_class)):
+        out.update({f"{key}_{name}": value for name, value in
+                    modality_scores(key, features[key], terrain, route, n_classes, seed).items()})
+    return {c: out[c] for c in COLUMNS}
 
 
 def main(roots: list[str]) -> None:

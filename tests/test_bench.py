@@ -1,6 +1,6 @@
 """bench/pool_select.py: pooling select_variant outputs of disjoint run sets (how RESULTS pools development seeds);
 bench/merge_diagnose.py: a consensus's row from its members; bench/untaught_headings.py: which headings a split
-lacks."""
+lacks; bench/audio_speed.py: the speed taken out of audio features."""
 
 from __future__ import annotations
 
@@ -81,32 +81,48 @@ def test_untaught_headings_lists_a_look_shown_only_at_another_angle_modulo_90(mo
 
 
 def test_audio_speed_takes_the_speed_out_of_features_that_follow_it_more_than_the_terrain():
-    """Features whose first coefficient follows the speed (loudness) far more than the rest follow the terrain:
-    K-means on all of them splits the drive by speed; without c0, or with the speed's linear fit removed, it finds
-    the terrain, and the residual keeps no variance the speed explains. A route of another length is refused."""
+    """Features whose first coefficient follows the speed (as v^2, loudness-like) far more than the rest follow
+    the terrain under the wheel: K-means on all of them splits the drive by speed; without c0, or with the fit on
+    (v, v^2) removed, it finds the terrain, and the residual keeps no variance the speed explains (a fit on v alone
+    would leave some: three speed levels). c0's own shares and the terrain's share of the speed are per scene. A
+    route of another length is refused."""
     import audio_speed
     from terrain.synthetic import Route, Segment
 
-    frames_per_segment, n_segments = 20, 10
+    frames_per_segment, n_segments = 30, 10
     segments = [Segment(cls=i % 2, look=0, heading_deg=0.0, start_m=float(i), end_m=i + 1.0) for i in range(n_segments)]
     wheel = np.repeat(np.arange(n_segments), frames_per_segment) + np.tile(
         np.linspace(0.05, 0.95, frames_per_segment), n_segments)
-    speed = np.where(np.tile(np.arange(frames_per_segment), n_segments) < frames_per_segment // 2, 1.0, 2.0)
+    speed = np.tile(np.repeat([1.0, 1.5, 2.0], frames_per_segment // 3), n_segments)  # within every segment
     route = Route(segments, wheel, speed, wheel, speed)
-    terrain = np.repeat(np.arange(n_segments) % 2, frames_per_segment)
+    terrain = route.frame_wheel_class
+    np.testing.assert_array_equal(terrain, np.repeat(np.arange(n_segments) % 2, frames_per_segment))
     noise = np.random.default_rng(0).normal(0, 0.01, (len(speed), 3))
-    mfcc = np.c_[10 * speed, 0.5 * terrain, -0.5 * terrain, np.zeros(len(speed))] + np.c_[np.zeros(len(speed)), noise]
+    mfcc = np.c_[10 * speed ** 2, 0.5 * terrain, -0.5 * terrain, np.zeros(len(speed))]
+    mfcc[:, 1:] += noise
 
     out = audio_speed.variants(mfcc, speed)
     assert list(out) == list(audio_speed.VARIANTS)
     np.testing.assert_array_equal(out["without c0"], mfcc[:, 1:])
-    as_is, no_c0, regressed = (audio_speed.scores(out[v], route, 2) for v in audio_speed.VARIANTS)
-    assert as_is["kmeans_speed_nmi"] > 99 and as_is["kmeans_terrain_nmi"] < 1
-    assert no_c0["kmeans_terrain_nmi"] > 99 and regressed["kmeans_terrain_nmi"] > 99
+    np.testing.assert_allclose(out["speed regressed out (true speed)"][:, 1:].std(axis=0), 1, atol=1e-3)
+    as_is, no_c0, regressed = (audio_speed.modality_scores("audio", out[v], terrain, route, 2, 0)
+                               for v in audio_speed.VARIANTS)
+    assert as_is["kmeans_speed_nmi"] > 50 and as_is["kmeans_nmi"] < 1
+    assert no_c0["kmeans_nmi"] > 99 and regressed["kmeans_nmi"] > 99
     assert abs(regressed["speed_r2"]) < 1e-6 and as_is["speed_r2"] > 90
-    with pytest.raises(ValueError, match="the route has 200 frames, the features 199"):
-        audio_speed.scores(mfcc[:-1], route, 2)
-    # the speed alternates within every segment: the terrain explains none of it; a speed set by terrain, all
-    assert abs(audio_speed.terrain_share_of_speed(route, 2)) < 1e-6
+    scene = audio_speed.scene_scores(mfcc, route, 2)
+    assert scene["c0_speed_r2"] > 99.99 and abs(scene["c0_terrain_r2"]) < 1e-6
+    # the speed changes within every segment: the terrain explains none of it; a speed set by the terrain, all
+    assert abs(scene["terrain_share_of_speed"]) < 1e-6
     by_terrain = Route(segments, wheel, speed, wheel, 1.0 + terrain)
-    assert audio_speed.terrain_share_of_speed(by_terrain, 2) > 99.99
+    assert audio_speed.scene_scores(mfcc, by_terrain, 2)["terrain_share_of_speed"] > 99.99
+    with pytest.raises(ValueError, match="the route has 300 frames, the features 299: not this split's route"):
+        audio_speed.modality_scores("audio", mfcc[:-1], terrain, route, 2, 0)
+
+
+def test_audio_speed_summarises_pairs_and_leaves_out_the_spread_of_one():
+    import audio_speed
+
+    assert audio_speed.paired_summary([1.0, 2.0, 3.0], [2.0, 2.0, 5.0]) == (
+        "mean +1.0, sd 1.0, t +1.7, higher 2 / lower 0 of 3, +0.0 to +2.0")
+    assert audio_speed.paired_summary([1.0], [0.5]) == "mean -0.5, higher 0 / lower 1 of 1, -0.5 to -0.5"

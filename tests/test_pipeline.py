@@ -551,5 +551,5 @@ def test_latent_factors_refuses_a_route_of_another_split(tiny_scene):
     import latent_factors
 
     features = {"audio": np.zeros((240, 2)), "visual": np.zeros((240, 2))}
-    with pytest.raises(ValueError, match="the route has 150 frames, the encoded split 240: not this split's route"):
+    with pytest.raises(ValueError, match="the route has 150 frames, the features 240: not this split's route"):
         latent_factors.factors(features, split_route(tiny_scene, "test"), 4, 0)

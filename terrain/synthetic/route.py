@@ -56,6 +56,11 @@ class Route:
         return self.segment_at(self.frame_wheel_m + CAMERA_LEAD_M)
 
     @property
+    def frame_wheel_class(self) -> np.ndarray:
+        """Terrain class under the wheel at each frame (what the microphone hears)."""
+        return np.array([s.cls for s in self.segments], dtype=np.int64)[self.frame_wheel_segment]
+
+    @property
     def frame_camera_class(self) -> np.ndarray:
         """Terrain class at the image centre at each frame (the camera's label)."""
         return self.frame_camera_look[:, 0]

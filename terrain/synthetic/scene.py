@@ -72,8 +72,7 @@ def generate_split(split_dir: Path, class_names: tuple[str, ...], n_frames: int,
 
     # labels fill while the frames are written; write_split reads them afterwards
     write_split(split_dir, frames(), audio, AUDIO_RATE, FPS, labels=labels, as_frames_folder=as_frames_folder)
-    under_wheel = [route.segments[s].cls for s in route.frame_wheel_segment]
-    return nmi([class_names.index(c) for c in labels], under_wheel), route.camera_lag_frames()
+    return nmi([class_names.index(c) for c in labels], route.frame_wheel_class), route.camera_lag_frames()
 
 
 def generate_scene(scene_dir: str | Path, name: str, size: str = "default", seed: int = 0,
