@@ -126,3 +126,30 @@ def test_audio_speed_summarises_pairs_and_leaves_out_the_spread_of_one():
     assert audio_speed.paired_summary([1.0, 2.0, 3.0], [2.0, 2.0, 5.0]) == (
         "mean +1.0, sd 1.0, t +1.7, higher 2 / lower 0 of 3, +0.0 to +2.0")
     assert audio_speed.paired_summary([1.0], [0.5]) == "mean -0.5, higher 0 / lower 1 of 1, -0.5 to -0.5"
+
+
+def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
+    """Audio frames in three groups that are the terrain, visual frames without groups: both measures and K-means'
+    NMI are higher for the audio, and the summary counts that order; the image statistics join z_visual as the
+    estimator joins them; the gate is the estimator's rule on the logged structure."""
+    import structure_measures
+    from omegaconf import OmegaConf
+
+    rng = np.random.default_rng(0)
+    terrain = np.repeat(np.arange(3), 200)
+    frames = {"audio": np.eye(3)[terrain] * 10 + rng.normal(size=(600, 3)), "visual": rng.normal(size=(600, 4))}
+    row = structure_measures.run_scores(frames, {"audio": terrain, "visual": terrain}, 3, 0)
+    for name in ("silhouette", "agreement", "kmeans_nmi"):
+        assert row[f"audio_{name}"] > row[f"visual_{name}"], name
+    assert row["audio_kmeans_nmi"] > 99 and row["visual_kmeans_nmi"] < 5
+    lines = structure_measures.summary([row, row])
+    assert [line.split(":")[0] for line in lines] == ["- silhouette", "- agreement"]
+    assert all(line.endswith("orders the two modalities as their NMI does on 2 of 2 runs") for line in lines)
+
+    joined = structure_measures.gate_frames({"audio": frames["audio"], "visual": frames["visual"],
+                                             "image_stats": 100 * frames["audio"]})
+    assert joined["visual"].shape == (600, 7) and abs((joined["visual"] ** 2).sum(1).mean() - 2) < 1e-6
+    auto = OmegaConf.create({"estimator": {"deciders": "auto", "min_structure_ratio": 0.6, "structure_floor": 0.25}})
+    assert structure_measures.gate_of(0.6, 0.2, auto) == "audio"
+    assert structure_measures.gate_of(0.6, 0.3, auto) == "both"
+    assert structure_measures.gate_of(0.6, 0.2, OmegaConf.create({"deciders": "both"})) == "both"

@@ -459,7 +459,7 @@ def test_consensus_members_share_the_first_members_deciders():
     ({"deciders": "visual", "switching": False}, r"deciders='visual' needs switching=True"),
     ({"min_structure_ratio": 1.5}, r"min_structure_ratio must be in \[0, 1\], got 1.5"),
     ({"min_structure_ratio": True}, r"min_structure_ratio must be in \[0, 1\], got True"),
-    ({"structure_measure": "bic"}, r"structure_measure must be one of \('silhouette', 'gain'\), got 'bic'"),
+    ({"structure_measure": "bic"}, r"structure_measure must be one of \('silhouette', 'gain', 'agreement'\), got 'bic'"),
     ({"structure_floor": -0.1}, r"structure_floor must be None or in \[0, 1\], got -0.1"),
     ({"structure_floor": "0.25"}, r"structure_floor must be None or in \[0, 1\], got '0.25'"),
 ])
@@ -475,7 +475,7 @@ def test_cluster_structure_refuses_too_few_rows():
     with pytest.raises(ValueError, match=r"cluster_structure needs more than n_clusters=3 rows, got 3"):
         cluster_structure(np.zeros((3, 2)), 3)
     assert cluster_structure(np.ones((20, 2)), 3) == 0.0  # every row alike: no groups
-    with pytest.raises(ValueError, match=r"measure must be one of \('silhouette', 'gain'\), got 'gap'"):
+    with pytest.raises(ValueError, match=r"measure must be one of \('silhouette', 'gain', 'agreement'\), got 'gap'"):
         cluster_structure(np.zeros((30, 2)), 3, measure="gap")
 
 

@@ -14,7 +14,7 @@ from terrain.clustering.lag import LagEstimate, estimate_lag, shift_earlier
 from terrain.clustering.metrics import HungarianMap, nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, sequence_bounds, sequence_ids, sequence_means
-from terrain.clustering.structure import cluster_structure
+from terrain.clustering.structure import cluster_structure, deciders_by_structure
 
 __all__ = [
     "combine_distances", "concat_distance", "pairwise_distances", "switching_distance", "agglomerate", "weighted_silhouette",
@@ -22,4 +22,5 @@ __all__ = [
     "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
     "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier", "cluster_structure",
+    "deciders_by_structure",
 ]

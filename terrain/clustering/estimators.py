@@ -24,7 +24,7 @@ from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import estimate_lag, shift_earlier
-from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure
+from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
@@ -178,11 +178,11 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         decides whatever the ratio (a silhouette of 0.25 or more is "weak" rather than "no substantial"
         structure in Kaufman and Rousseeuw's reading; a very separable other modality then cannot gate it). It
         is compared with ``structure_measure``'s values: that reading holds for the silhouette only.
-    structure_measure : {"silhouette", "gain"}
+    structure_measure : {"silhouette", "gain", "agreement"}
         The cluster structure ``deciders="auto"`` compares (terrain.clustering.structure): the K-means
         silhouette, or that less the silhouette of a Gaussian with the frames' covariance (meant to compare
         modalities of different widths; it gated the audio of a development scene whose audio alone scores 82
-        NMI, docs/RESULTS.md, "The gate's measure").
+        NMI, docs/RESULTS.md, "The gate's measure"), or the agreement of K-means fits from different starts.
     visual_keys : sequence of str
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
@@ -378,11 +378,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         k = self._working_clusters()
         structure = {"audio": cluster_structure(za, k, self.random_state, measure=self.structure_measure),
                      "visual": cluster_structure(zv, k, self.random_state, measure=self.structure_measure)}
-        weaker, stronger = sorted(structure, key=structure.get)
-        floor = np.inf if self.structure_floor is None else self.structure_floor
-        if 0 < structure[stronger] and structure[weaker] < min(floor, self.min_structure_ratio * structure[stronger]):
-            return stronger, structure
-        return "both", structure
+        return deciders_by_structure(structure, self.min_structure_ratio, self.structure_floor), structure
 
     def reference_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(sequences, audio, visual)``: the reference sequences' indices (all, or the ``max_sequences``
