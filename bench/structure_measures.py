@@ -91,7 +91,8 @@ def main(roots: list[str]) -> None:
         rows.append(row)
         cluster = run.metrics["cluster"]
         gate = gate_of(cluster.get("structure_audio"), cluster.get("structure_visual"), run.cfg.clustering)
-        print(f"| {run.path.parent.name}/{run.path.name} {dm.scene.name} | "
+        scene_seed = dm.scene.root.name.rsplit("_", 1)[-1]  # synthetic_scene_dir names end in seed<N>
+        print(f"| {dm.scene.name} {scene_seed} s{seed} | "
               + " | ".join(f"{row[c]:.2f}" if "kmeans" not in c else f"{row[c]:.1f}" for c in columns)
               + f" | {cluster['nmi']:.1f} | {gate} |", flush=True)
     print()
