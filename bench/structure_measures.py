@@ -7,10 +7,12 @@
 silhouette. A silhouette measures how separable some K groups are, not whether they are terrain (docs/RESULTS.md,
 "The gate's measure"). This compares it with the agreement of K-means fits from different starts
 (terrain.clustering.structure, ``measure="agreement"``) on finished runs: for every run and modality, on the frames
-the gate measures (z_audio; z_visual beside the image statistics, each standardised), both measures and the NMI of
-K-means (as the ``*_kmeans`` baselines run it) against the terrain the modality senses (under the wheel for the
-microphone on a synthetic scene, else the camera's labels). Then, over all runs, each measure's rank correlation
-with that NMI, and on how many runs each measure orders the two modalities as their NMI does. Labels score only.
+the gate measures (z_audio shifted by the run's camera-wheel lag; the run's visual descriptors, each standardised
+and joined), both measures, and the NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against
+the terrain the modality senses (z_audio unshifted against the floor under the wheel on a synthetic scene, else
+the camera's labels; the visual frames against the camera's labels). Then, over all runs, each measure's rank
+correlation with that NMI, and on how many runs each measure orders the two modalities as their NMI does. Labels
+score only.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import argparse
 import numpy as np
 from scipy.stats import spearmanr
 
-from terrain.clustering import FrameClustering, nmi
+from terrain.clustering import FeatureSwitchingClustering, FrameClustering, nmi, shift_earlier
 from terrain.clustering.affinity import standardise
 from terrain.clustering.structure import cluster_structure, deciders_by_structure
 from terrain.synthetic import split_route
@@ -31,23 +33,24 @@ MEASURES = ("silhouette", "agreement")
 MODALITIES = ("audio", "visual")
 
 
-def gate_frames(features: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """What the gate measures: z_audio, and z_visual beside the image statistics (each standardised, as
-    FeatureSwitchingClustering joins its visual descriptors) where the run has them."""
-    visual = [features[k] for k in ("visual", "image_stats") if k in features]
-    return {"audio": features["audio"],
+def gate_frames(features: dict[str, np.ndarray], visual_keys=("visual",), lag_frames: int = 0) -> dict[str, np.ndarray]:
+    """What the gate measures: z_audio shifted ``lag_frames`` earlier, and the ``visual_keys`` descriptors (one as
+    it is, several each standardised and joined, as FeatureSwitchingClustering joins them)."""
+    visual = [features[k] for k in visual_keys]
+    return {"audio": shift_earlier(features["audio"], lag_frames),
             "visual": visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])}
 
 
-def run_scores(frames: dict[str, np.ndarray], terrain: dict[str, np.ndarray], n_classes: int,
-               seed: int) -> dict[str, float]:
-    """Per modality: each measure and K-means' NMI against the terrain it senses (keys '<modality>_<name>')."""
+def run_scores(measured: dict[str, np.ndarray], scored: dict[str, np.ndarray], terrain: dict[str, np.ndarray],
+               n_classes: int, seed: int) -> dict[str, float]:
+    """Per modality (keys '<modality>_<name>'): each measure on the ``measured`` frames, and K-means' NMI on the
+    ``scored`` frames against the terrain they sense."""
     out = {}
     for key in MODALITIES:
         for measure in MEASURES:
-            out[f"{key}_{measure}"] = cluster_structure(frames[key], n_classes, seed, measure=measure)
+            out[f"{key}_{measure}"] = cluster_structure(measured[key], n_classes, seed, measure=measure)
         labels = FrameClustering("kmeans", [key], n_classes, random_state=seed).fit_predict(
-            {key: np.asarray(frames[key], dtype=np.float32)})
+            {key: np.asarray(scored[key], dtype=np.float32)})
         out[f"{key}_kmeans_nmi"] = nmi(terrain[key], labels)
     return out
 
@@ -55,15 +58,19 @@ def run_scores(frames: dict[str, np.ndarray], terrain: dict[str, np.ndarray], n_
 def gate_of(audio: float | None, visual: float | None, clustering) -> str:
     """Which modalities decided eq. 3 in the run: the estimator's rule on the structure the run logged."""
     estimator = clustering.get("estimator", clustering)
-    if estimator.get("deciders") != "auto" or audio is None or visual is None:
+    if estimator.get("deciders", "both") != "auto":
         return str(estimator.get("deciders", "both"))
-    return deciders_by_structure({"audio": audio, "visual": visual}, estimator["min_structure_ratio"],
-                                 estimator.get("structure_floor"))
+    if audio is None or visual is None:
+        return "auto (no structure logged)"
+    defaults = FeatureSwitchingClustering()
+    return deciders_by_structure({"audio": audio, "visual": visual},
+                                 estimator.get("min_structure_ratio", defaults.min_structure_ratio),
+                                 estimator.get("structure_floor", defaults.structure_floor))
 
 
 def summary(rows: list[dict[str, float]]) -> list[str]:
     """Each measure's rank correlation with K-means' NMI over every (run, modality), and the runs on which it
-    orders the two modalities as their NMI does."""
+    orders the two modalities as their NMI does (a tie counts as audio first)."""
     nmis = [r[f"{k}_kmeans_nmi"] for r in rows for k in MODALITIES]
     lines = []
     for measure in MEASURES:
@@ -86,10 +93,15 @@ def main(roots: list[str]) -> None:
         labels = dm.labels("train")
         route = split_route(dm.scene.root, "train")
         heard = route.frame_wheel_class if route is not None else labels
-        row = run_scores(gate_frames(run.train_features()), {"audio": heard, "visual": labels}, dm.num_classes,
-                         seed)
-        rows.append(row)
         cluster = run.metrics["cluster"]
+        estimator = run.cfg.clustering.get("estimator", run.cfg.clustering)
+        lag = cluster.get("lag_frames")
+        features = run.train_features()
+        measured = gate_frames(features, estimator.get("visual_keys", ["visual"]),
+                               int(lag) if lag is not None and np.isfinite(lag) else 0)
+        scored = {**measured, "audio": features["audio"]}  # the audio against the floor it was recorded on
+        row = run_scores(measured, scored, {"audio": heard, "visual": labels}, dm.num_classes, seed)
+        rows.append(row)
         gate = gate_of(cluster.get("structure_audio"), cluster.get("structure_visual"), run.cfg.clustering)
         scene_seed = dm.scene.root.name.rsplit("_", 1)[-1]  # synthetic_scene_dir names end in seed<N>
         print(f"| {dm.scene.name} {scene_seed} s{seed} | "

@@ -129,27 +129,36 @@ def test_audio_speed_summarises_pairs_and_leaves_out_the_spread_of_one():
 
 
 def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
-    """Audio frames in three groups that are the terrain, visual frames without groups: both measures and K-means'
-    NMI are higher for the audio, and the summary counts that order; the image statistics join z_visual as the
-    estimator joins them; the gate is the estimator's rule on the logged structure."""
+    """Audio frames in three groups that are the terrain under the wheel, visual frames without groups scored
+    against other labels: both measures and K-means' NMI are higher for the audio; the summary counts the runs a
+    measure orders as the NMI does; the audio is measured shifted by the lag, the visual descriptors joined as the
+    estimator joins them; the gate is the estimator's rule on the logged structure, in a consensus or not."""
     import structure_measures
     from omegaconf import OmegaConf
 
     rng = np.random.default_rng(0)
-    terrain = np.repeat(np.arange(3), 200)
-    frames = {"audio": np.eye(3)[terrain] * 10 + rng.normal(size=(600, 3)), "visual": rng.normal(size=(600, 4))}
-    row = structure_measures.run_scores(frames, {"audio": terrain, "visual": terrain}, 3, 0)
+    heard = np.repeat(np.arange(3), 200)
+    seen = np.roll(heard, 100)  # the camera's labels: another labelling of the same frames
+    frames = {"audio": np.eye(3)[heard] * 10 + rng.normal(size=(600, 3)), "visual": rng.normal(size=(600, 4))}
+    row = structure_measures.run_scores(frames, frames, {"audio": heard, "visual": seen}, 3, 0)
     for name in ("silhouette", "agreement", "kmeans_nmi"):
         assert row[f"audio_{name}"] > row[f"visual_{name}"], name
     assert row["audio_kmeans_nmi"] > 99 and row["visual_kmeans_nmi"] < 5
-    lines = structure_measures.summary([row, row])
+    swapped = structure_measures.run_scores(frames, frames, {"audio": seen, "visual": heard}, 3, 0)
+    assert swapped["audio_kmeans_nmi"] < 60  # the audio's groups scored against the camera's labels
+    reversed_row = {**row, "audio_kmeans_nmi": row["visual_kmeans_nmi"], "visual_kmeans_nmi": row["audio_kmeans_nmi"]}
+    lines = structure_measures.summary([row, row, reversed_row])
     assert [line.split(":")[0] for line in lines] == ["- silhouette", "- agreement"]
-    assert all(line.endswith("orders the two modalities as their NMI does on 2 of 2 runs") for line in lines)
+    assert all(line.endswith("orders the two modalities as their NMI does on 2 of 3 runs") for line in lines)
 
-    joined = structure_measures.gate_frames({"audio": frames["audio"], "visual": frames["visual"],
-                                             "image_stats": 100 * frames["audio"]})
+    features = {"audio": np.arange(600.0)[:, None], "visual": frames["visual"], "image_stats": 100 * frames["audio"]}
+    joined = structure_measures.gate_frames(features, ["visual", "image_stats"], lag_frames=5)
     assert joined["visual"].shape == (600, 7) and abs((joined["visual"] ** 2).sum(1).mean() - 2) < 1e-6
-    auto = OmegaConf.create({"estimator": {"deciders": "auto", "min_structure_ratio": 0.6, "structure_floor": 0.25}})
-    assert structure_measures.gate_of(0.6, 0.2, auto) == "audio"
-    assert structure_measures.gate_of(0.6, 0.3, auto) == "both"
+    assert joined["audio"][0, 0] == 5 and joined["audio"][-1, 0] == 599  # row t is row t + 5, the last repeats
+    np.testing.assert_array_equal(structure_measures.gate_frames(features)["visual"], frames["visual"])
+    auto = {"deciders": "auto", "min_structure_ratio": 0.6, "structure_floor": 0.25}
+    consensus = OmegaConf.create({"estimator": auto})
+    assert structure_measures.gate_of(0.6, 0.2, consensus) == "audio"
+    assert structure_measures.gate_of(0.6, 0.3, consensus) == "both"
+    assert structure_measures.gate_of(0.6, 0.2, OmegaConf.create(auto)) == "audio"
     assert structure_measures.gate_of(0.6, 0.2, OmegaConf.create({"deciders": "both"})) == "both"

@@ -459,7 +459,8 @@ def test_consensus_members_share_the_first_members_deciders():
     ({"deciders": "visual", "switching": False}, r"deciders='visual' needs switching=True"),
     ({"min_structure_ratio": 1.5}, r"min_structure_ratio must be in \[0, 1\], got 1.5"),
     ({"min_structure_ratio": True}, r"min_structure_ratio must be in \[0, 1\], got True"),
-    ({"structure_measure": "bic"}, r"structure_measure must be one of \('silhouette', 'gain', 'agreement'\), got 'bic'"),
+    ({"structure_measure": "bic"},
+     r"structure_measure must be one of \('silhouette', 'gain', 'agreement'\), got 'bic'"),
     ({"structure_floor": -0.1}, r"structure_floor must be None or in \[0, 1\], got -0.1"),
     ({"structure_floor": "0.25"}, r"structure_floor must be None or in \[0, 1\], got '0.25'"),
 ])

@@ -21,9 +21,9 @@ audio had a gain of 0.08 and alone scores 82 NMI; docs/RESULTS.md, "The gate's m
 
 from __future__ import annotations
 
-import numpy as np
 from itertools import combinations
 
+import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import normalized_mutual_info_score, silhouette_score
 
@@ -72,8 +72,8 @@ def cluster_structure(X: np.ndarray, n_clusters: int, random_state: int = 0, max
 
 
 def deciders_by_structure(structure: dict[str, float], min_ratio: float, floor: float | None = None) -> str:
-    """Which modalities decide eq. 3 given each one's cluster structure: the stronger alone where the weaker has
-    under ``min_ratio`` times its structure and under ``floor`` (None: no floor), else "both".
+    """Which modalities decide eq. 3 given each one's cluster structure: the stronger alone where it has some
+    (> 0) and the weaker has under ``min_ratio`` times it and under ``floor`` (None: no floor), else "both".
 
     >>> deciders_by_structure({"audio": 0.6, "visual": 0.2}, 0.6)
     'audio'
@@ -81,7 +81,6 @@ def deciders_by_structure(structure: dict[str, float], min_ratio: float, floor: 
     'both'
     >>> deciders_by_structure({"audio": 0.6, "visual": 0.2}, 0.6, floor=0.25)
     'audio'
-    
     """
     weaker, stronger = sorted(structure, key=structure.get)
     bound = min(np.inf if floor is None else floor, min_ratio * structure[stronger])
