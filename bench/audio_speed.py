@@ -41,7 +41,9 @@ SCENE_COLUMNS = ("c0_terrain_r2", "c0_speed_r2", "terrain_share_of_speed")
 
 
 def standardised(x: np.ndarray) -> np.ndarray:
-    return (x - x.mean(axis=0)) / (x.std(axis=0) + 1e-6)  # the DataModule's epsilon: a constant column stays 0
+    # the DataModule's epsilon, not affinity.standardise's 1e-12: a column the speed explains fully (float noise
+    # left) stays ~0 instead of becoming unit-variance noise
+    return (x - x.mean(axis=0)) / (x.std(axis=0) + 1e-6)
 
 
 def variants(mfcc: np.ndarray, speed: np.ndarray) -> dict[str, np.ndarray]:
