@@ -24,6 +24,12 @@ class FinishedRun:
     datamodule: Any  # its data, set up
     checkpoint: Path  # checkpoints/representation.ckpt
 
+    @property
+    def label(self) -> str:
+        """``<scene> seed<N> s<training seed>`` (synthetic_scene_dir names end in seed<N>)."""
+        scene_seed = self.datamodule.scene.root.name.rsplit("_", 1)[-1]
+        return f"{self.datamodule.scene.name} {scene_seed} s{int(self.cfg.seed)}"
+
     def train_features(self) -> dict[str, np.ndarray]:
         """The train split encoded by the run's AudioVisualVAE (and the frames' image statistics)."""
         model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)

@@ -89,8 +89,7 @@ def main(roots: list[str]) -> None:
             continue
         row = factors(run.train_features(), route, dm.num_classes, seed)
         rows.append(row)
-        scene_seed = dm.scene.root.name.rsplit("_", 1)[-1]  # synthetic_scene_dir names end in seed<N>
-        print(f"| {dm.scene.name} {scene_seed} s{seed} | "
+        print(f"| {run.label} | "
               + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |", flush=True)
     if rows:
         print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in rows):.1f}" for c in COLUMNS) + " |")

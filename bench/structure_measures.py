@@ -103,8 +103,7 @@ def main(roots: list[str]) -> None:
         row = run_scores(measured, scored, {"audio": heard, "visual": labels}, dm.num_classes, seed)
         rows.append(row)
         gate = gate_of(cluster.get("structure_audio"), cluster.get("structure_visual"), run.cfg.clustering)
-        scene_seed = dm.scene.root.name.rsplit("_", 1)[-1]  # synthetic_scene_dir names end in seed<N>
-        print(f"| {dm.scene.name} {scene_seed} s{seed} | "
+        print(f"| {run.label} | "
               + " | ".join(f"{row[c]:.2f}" if "kmeans" not in c else f"{row[c]:.1f}" for c in columns)
               + f" | {cluster['nmi']:.1f} | {gate} |", flush=True)
     print()
