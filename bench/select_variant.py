@@ -81,6 +81,11 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] 
 # ours_plus since d0ece5d
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "structure_floor": 0.25}
+# ... and the image statistics on eq. 3's visual side only where z_visual with them agrees better with the audio
+# than z_visual alone (visual_selection="agreement"; docs/RESULTS.md, "Which visual descriptors decide")
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 selected"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"],
+    "visual_selection": "agreement"}
 
 
 def make(params: dict, k: int, seed: int):
@@ -120,10 +125,14 @@ def main(roots: list[str], only: list[str] | None = None) -> None:
             structure = getattr(fitted, "structure_", {})
             decided = (f", structure a {structure['audio']:.2f} v {structure['visual']:.2f}: "
                        f"{fitted.deciders_}" if params.get("deciders") == "auto" else "")
+            chosen = (f", visual side {'+'.join(fitted.visual_keys_)} (agreement "
+                      + ", ".join(f"{k} {v:.1f}" for k, v in fitted.visual_agreement_.items()) + ")"
+                      if params.get("visual_selection") == "agreement" else "")
             largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
             row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, largest {largest:.2f}, "
                        f"visual {fitted.visual_share_:.2f}"
-                       f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided})")
+                       f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided}"
+                       f"{chosen})")
         print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
               flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")

@@ -158,6 +158,8 @@ def test_auto_cluster_count_is_discovered():
                                                        "keys other than 'audio'.*got 'visual'"),
     (FeatureSwitchingClustering(visual_keys=["visual", "audio"]), "visual_keys must be a non-empty list"),
     (FeatureSwitchingClustering(visual_keys=[]), r"visual_keys must be a non-empty list.*got \[\]"),
+    (FeatureSwitchingClustering(visual_selection="best"), "visual_selection must be one of .'all', 'agreement'., "
+                                                          "got 'best'"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
@@ -198,6 +200,54 @@ def test_a_second_visual_descriptor_joins_eq3s_visual_side():
     assert nmi(truth, both.labels_) == pytest.approx(100.0) and nmi(truth, alone.labels_) == pytest.approx(0.0)
     with pytest.raises(ValueError, match=r"X lacks feature keys \['image_stats'\]"):
         both.fit({"audio": feats["audio"], "visual": feats["visual"]})
+
+
+def _crossed_looks(stats_follow: str, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Four stretches A1 B1 A2 B2: the audio and (weakly) z_visual separate A from B; the frame statistics
+    follow the terrain (``stats_follow="terrain"``) or a look that two terrains share (A1 and B1 look alike, A2
+    and B2: a colour of both terrains)."""
+    rng = np.random.default_rng(seed)
+    block = np.repeat(np.arange(4), 60)
+    truth = block % 2
+    groups = truth if stats_follow == "terrain" else block // 2
+    feats = {"audio": 3.0 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
+             "visual": 0.6 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
+             "image_stats": 3.0 * groups[:, None] + rng.normal(0, 0.05, (240, 3))}
+    return feats, truth
+
+
+def test_visual_selection_drops_a_descriptor_whose_groups_the_audio_does_not_share():
+    """With the statistics grouping looks that two terrains share, z_visual with them agrees with the audio's
+    clustering less than z_visual alone: "agreement" reads z_visual alone (and then labels as visual_keys
+    ["visual"] does); with statistics that follow the terrain it keeps both. Catches the choice being made by
+    the lower agreement, or measured but not applied to eq. 3."""
+    kw = dict(n_sequence_components=4, scale="median")
+    for follow, chosen in (("look", ("visual",)), ("terrain", ("visual", "image_stats"))):
+        feats, truth = _crossed_looks(follow)
+        fitted = FeatureSwitchingClustering(2, visual_keys=["visual", "image_stats"], visual_selection="agreement",
+                                            **kw).fit(feats)
+        assert fitted.visual_keys_ == chosen, follow
+        agreement = fitted.visual_agreement_
+        assert list(agreement) == ["visual+image_stats", "visual"]
+        assert agreement["+".join(chosen)] == max(agreement.values()) > min(agreement.values()) + 20
+        alone = FeatureSwitchingClustering(2, visual_keys=list(chosen), **kw).fit(feats)
+        np.testing.assert_array_equal(fitted.labels_, alone.labels_)
+        assert alone.visual_keys_ == chosen and alone.visual_agreement_ == {}  # "all": nothing measured
+    every = FeatureSwitchingClustering(2, visual_keys=["visual", "image_stats"], **kw).fit(_crossed_looks("look")[0])
+    assert every.visual_keys_ == ("visual", "image_stats") and every.visual_agreement_ == {}
+
+
+def test_a_consensus_applies_its_first_members_visual_choice():
+    """The descriptor choice is the data's, not a setting to vary: the first member chooses, the others read
+    the chosen keys as they are (catches each member choosing again, or the choice not reaching them)."""
+    feats, _ = _crossed_looks("look")
+    member = FeatureSwitchingClustering(visual_keys=["visual", "image_stats"], visual_selection="agreement",
+                                        scale="median")
+    fitted = ConsensusClustering(member, n_clusters=2, components_per_cluster=[1, 2], n_seeds=2,
+                                 min_cluster_share=0.0).fit(feats)
+    assert fitted.visual_keys_ == ("visual",) and set(fitted.visual_agreement_) == {"visual+image_stats", "visual"}
+    assert [m.visual_keys_ for m in fitted.members_] == [("visual",)] * 4
+    assert [m.visual_selection for m in fitted.members_] == ["agreement", "all", "all", "all"]
 
 
 def _two_terrains(seed: int = 0) -> dict[str, np.ndarray]:

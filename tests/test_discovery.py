@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from terrain.callbacks import cluster
+from terrain.callbacks.pseudo_labels import for_scene
 from terrain.clustering import (FeatureSwitchingClustering, estimate_lag, merge_errors, nmi, pairwise_distances,
                                 sequence_ceiling_nmi, shift_earlier, visual_share)
 from terrain.clustering.affinity import standardise
@@ -164,6 +165,32 @@ def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
         bounded = ConsensusClustering(FeatureSwitchingClustering(scale="median", lag_frames="auto", max_lag_frames=20),
                                       3, components_per_cluster=[1, 2], n_seeds=2, min_cluster_share=0.0).fit(feats)
     assert bounded.lag_at_search_bound_ and {m.lag_frames_ for m in bounded.members_} == {0}
+
+
+def test_the_chosen_visual_side_brings_its_own_lag_and_the_run_logs_the_choice():
+    """visual_selection="agreement" with lag_frames="auto": each candidate side estimates the lag, and the
+    applied one is the chosen side's (catches the lag of the first candidate applied with another side). The
+    statistics here group 120-frame stretches that are no terrain (looks), so z_visual alone is chosen; the run
+    logs each candidate's agreement and the chosen side's size."""
+    from terrain.clustering.lag import agreement_curve
+
+    truth, feats = _scene_latents(lag=25)
+    looks = (np.arange(len(truth)) // 120) % 2
+    feats["image_stats"] = 3.0 * looks[:, None] + np.random.default_rng(1).normal(0, 0.05, (len(truth), 3))
+    estimator = FeatureSwitchingClustering(None, scale="median", lag_frames="auto", max_lag_frames=40,
+                                           visual_selection="agreement", visual_keys=["visual", "image_stats"])
+    metrics = cluster(feats, estimator, {}, truth, 3).metrics
+    fitted = for_scene(estimator, 3).fit(feats)
+    assert fitted.visual_keys_ == ("visual",) and abs(fitted.lag_frames_ - 25) <= 1
+    assert fitted.lag_frames_ == estimate_lag(feats["audio"], feats["visual"], 40, 3).frames
+    assert metrics["visual_descriptors"] == 1.0 and metrics["lag_frames"] == fitted.lag_frames_
+    assert metrics["visual_agreement_visual"] == pytest.approx(fitted.visual_agreement_["visual"])
+    assert metrics["visual_agreement_visual"] > metrics["visual_agreement_visual_image_stats"] + 20
+    assert "visual_descriptors" not in cluster(feats, FeatureSwitchingClustering(None), {}, truth, 3).metrics
+    with pytest.raises(ValueError, match="lags is empty"):
+        agreement_curve(feats["audio"], feats["visual"], [], 3)
+    with pytest.raises(ValueError, match=r"every lag must be in \[0, n_frames / 2\) = \[0, 240\).*got 0\.\.240"):
+        agreement_curve(feats["audio"], feats["visual"], range(241), 3)
 
 
 @pytest.mark.slow

@@ -146,8 +146,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     could reach (``sequence_ceiling_nmi``), the merge's wrong pairs and which modality decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
-    eq. 3 (``structure_audio``, ``structure_visual``), how much a consensus's members agree
-    (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` / ``_max``: a low maximum
+    eq. 3 (``structure_audio``, ``structure_visual``), each candidate visual side's agreement with the audio
+    where the visual descriptors were chosen (``visual_agreement_<keys>``, ``visual_descriptors``), how much a
+    consensus's members agree (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` /
+    ``_max``: a low maximum
     means every fit is wrong; a consensus below the members' mean, that the vote lost), and for synthetic scenes
     the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
     (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
@@ -198,6 +200,12 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     for modality, value in getattr(model, "structure_", {}).items():  # deciders="auto": why eq. 3 read what it read
         if np.isfinite(value):
             metrics[f"structure_{modality}"] = float(value)
+    # visual_selection="agreement": each candidate visual side's agreement with the audio, and how many
+    # descriptors the chosen one has (why eq. 3's visual side is what it is)
+    for keys, value in getattr(model, "visual_agreement_", {}).items():
+        metrics[f"visual_agreement_{keys.replace('+', '_')}"] = float(value)
+    if getattr(model, "visual_agreement_", None):
+        metrics["visual_descriptors"] = float(len(model.visual_keys_))
     if lag_ceiling_nmi is not None:
         metrics["lag_ceiling_nmi"] = float(lag_ceiling_nmi)
     if true_lag_frames is not None:

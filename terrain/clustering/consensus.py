@@ -86,6 +86,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     deciders_, structure_ : str, dict
         The modalities that decided the members' eq. 3 and the cluster structure behind it: with
         ``deciders="auto"`` the first member measures it and the others apply its decision.
+    visual_keys_, visual_agreement_ : tuple, dict
+        The descriptors of the members' visual side and, with ``visual_selection="agreement"``, each candidate's
+        agreement with the audio: the first member chooses, the others apply its choice.
     """
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
@@ -139,12 +142,16 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         with threadpool_limits(limits=1, user_api="blas"):
             first = []
             params = members[0].get_params()
-            if params.get("lag_frames") == "auto" or params.get("deciders") == "auto":
-                # the camera-wheel lag is the platform's, and which modality has terrain structure the data's,
-                # not settings to vary: the first member estimates them, the others apply its estimates (one
-                # estimate, not one per seed)
+            if "auto" in (params.get("lag_frames"), params.get("deciders")) \
+                    or params.get("visual_selection", "all") != "all":
+                # the camera-wheel lag is the platform's, and which modality (and visual descriptor) has terrain
+                # structure the data's, not settings to vary: the first member estimates them, the others apply
+                # its estimates (one estimate, not one per seed)
                 first = [members[0].fit(X, recording_ids=recording_ids)]
-                resolved = {key: getattr(first[0], f"{key}_") for key in ("lag_frames", "deciders") if key in params}
+                resolved = {key: getattr(first[0], f"{key}_") for key in ("lag_frames", "deciders", "visual_keys")
+                            if key in params}
+                if "visual_selection" in params:
+                    resolved["visual_selection"] = "all"  # the chosen visual_keys, as they are
                 members = [m.set_params(**resolved) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
@@ -153,6 +160,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
         self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
+        self.visual_keys_ = tuple(getattr(self.members_[0], "visual_keys_", ()))
+        self.visual_agreement_ = dict(getattr(self.members_[0], "visual_agreement_", {}))
         return self._combine(recording_ids)
 
     def _combine(self, recording_ids=None) -> "ConsensusClustering":

@@ -9,6 +9,7 @@ in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a rep
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 from typing import Mapping, Sequence
@@ -23,7 +24,7 @@ from terrain.clustering._validation import as_features, check_positive_int_or_no
 from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
-from terrain.clustering.lag import estimate_lag, shift_earlier
+from terrain.clustering.lag import agreement_curve, estimate_lag, shift_earlier
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
@@ -31,6 +32,7 @@ from terrain.clustering.sequences import merge_short_sequences, recording_blocks
 LATENT_KEYS = ("audio", "visual")
 PROPOSALS = ("audio", "audio_visual")  # latents that propose sequences (eq. 1)
 DECIDERS = ("both", "audio", "visual", "auto")  # the modalities whose distance eq. 3's minimum may take
+VISUAL_SELECTIONS = ("all", "agreement")  # which of visual_keys' descriptors eq. 3's visual side reads
 
 
 def _check_n_clusters(n_clusters, name: str = "n_clusters") -> None:
@@ -188,6 +190,14 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
         (terrain.models.components.image_statistics), each standardised and concatenated, for the texture the
         visual VAE does not keep. Only eq. 3 reads the further keys; the joint proposal reads the first.
+    visual_selection : {"all", "agreement"}
+        Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
+        every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
+        further one, the set whose K-means clustering agrees best with the audio's (NMI at the applied lag, at
+        the estimated one with ``lag_frames="auto"``; terrain.clustering.lag), the full set on a tie. The
+        terrain is what the wheel hears and the camera sees alike; a descriptor whose groups share less with the
+        audio carries groups that are not terrain (colours that two terrains share, docs/RESULTS.md, "Which
+        visual descriptors decide"). Resolved in ``visual_keys_``.
 
     Attributes
     ----------
@@ -218,6 +228,11 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The modalities that decided eq. 3 ("both", "audio" or "visual"; resolved when ``deciders="auto"``).
     structure_ : dict
         ``{"audio": ..., "visual": ...}``: each modality's cluster structure (NaN unless ``deciders="auto"``).
+    visual_keys_ : tuple of str
+        The descriptors eq. 3's visual side read (``visual_keys``, or the set ``visual_selection`` chose).
+    visual_agreement_ : dict
+        ``visual_selection="agreement"``: each candidate set (its keys joined by "+") and its agreement with the
+        audio (NMI x100); empty otherwise.
     """
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
@@ -227,8 +242,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  max_sequences: int = 2000, max_clusters: int = 10, random_state: int = 0,
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
                  visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6,
-                 structure_floor: float | None = None, structure_measure: str = "silhouette"):
+                 structure_floor: float | None = None, structure_measure: str = "silhouette",
+                 visual_selection: str = "all"):
         self.n_clusters = n_clusters
+        self.visual_selection = visual_selection
         self.deciders = deciders
         self.min_structure_ratio = min_structure_ratio
         self.structure_floor = structure_floor
@@ -295,6 +312,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"structure_measure must be one of {STRUCTURE_MEASURES}, got {self.structure_measure!r}")
         if self.lag_frames != "auto" and not (is_int(self.lag_frames) and self.lag_frames >= 0):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
+        if self.visual_selection not in VISUAL_SELECTIONS:
+            raise ValueError(f"visual_selection must be one of {VISUAL_SELECTIONS}, got {self.visual_selection!r}")
 
     def _components(self) -> int | str:
         if self.n_sequence_components is not None:
@@ -308,23 +327,40 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         lag shift then stay within each drive."""
         self._validate()
         za, *visual = _features(X, self.feature_keys)
-        # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike in
-        # eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs by its
-        # number of columns); the joint proposal reads z_visual alone (visual_keys[0])
-        zv = visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
-            za, zv = standardise(za), standardise(zv)
+            za = standardise(za)
         self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = self.lag_frames, float("nan"), None
+        self.visual_agreement_ = {}
+        candidates = self._visual_candidates()
+        descriptors = dict(zip(self.visual_keys, visual))
+        sides = {keys: self._visual_side([descriptors[k] for k in keys]) for keys in candidates}
+        lags, lag_warnings = {}, {}
+        for keys, zv in sides.items():  # one lag estimate per candidate side; with several, each one's agreement
+            if self.lag_frames == "auto" and len(sides) == 1:
+                lags[keys] = self._estimate_lag(za, zv, blocks)
+            elif self.lag_frames == "auto":
+                # a candidate's warning (its estimate at the search bound) is given only if that side is chosen
+                with warnings.catch_warnings(record=True) as lag_warnings[keys]:
+                    warnings.simplefilter("always")
+                    lags[keys] = self._estimate_lag(za, zv, blocks)
+            if len(sides) > 1:
+                self.visual_agreement_["+".join(keys)] = float(
+                    lags[keys].curve[lags[keys].frames] if keys in lags else
+                    agreement_curve(za, zv, [self.lag_frames], self._working_clusters(), self.random_state, blocks)[0])
+        # the best agreement; the first (fullest) candidate on a tie
+        self.visual_keys_ = max(candidates, key=lambda keys: self.visual_agreement_.get("+".join(keys), 0.0))
+        zv = sides[self.visual_keys_]
+        for caught in lag_warnings.get(self.visual_keys_, []):
+            warnings.warn(caught.message, caught.category, stacklevel=2)
         if self.lag_frames == "auto":
-            k = self._working_clusters()
-            shortest = min(b.stop - b.start for b in blocks)
-            lag = estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), k, self.random_state, blocks)
+            lag = lags[self.visual_keys_]
             self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = lag.frames, lag.gain, lag.at_search_bound
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
+        # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(visual[0])])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                      self.max_clusters, self.n_init, self.max_em_frames)
@@ -367,6 +403,27 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_sequences_ = len(counts)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
+
+    def _visual_candidates(self) -> list[tuple[str, ...]]:
+        """The visual sides ``visual_selection`` chooses from, the fullest first: ``visual_keys`` itself, or
+        every set of its first key with any of the others."""
+        first, *further = self.visual_keys
+        if self.visual_selection == "all" or not further:
+            return [tuple(self.visual_keys)]
+        subsets = [c for r in range(len(further), -1, -1) for c in itertools.combinations(further, r)]
+        return [(first, *c) for c in subsets]
+
+    def _visual_side(self, descriptors: list[np.ndarray]) -> np.ndarray:
+        # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike in
+        # eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs by its
+        # number of columns)
+        zv = descriptors[0] if len(descriptors) == 1 else np.hstack([standardise(v) for v in descriptors])
+        return standardise(zv) if self.scale == "zscore" else zv
+
+    def _estimate_lag(self, za: np.ndarray, zv: np.ndarray, blocks: list[slice]):
+        shortest = min(b.stop - b.start for b in blocks)
+        return estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), self._working_clusters(),
+                            self.random_state, blocks)
 
     def _working_clusters(self) -> int:
         """The cluster count the lag estimate and the structure measure use (with "auto": half the bound)."""

@@ -35,19 +35,10 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
     ``blocks``: the frames of each recording (drive); frames are paired only within one, and ``max_lag`` must be
     under half the shortest.
     """
-    audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
-    blocks = blocks or [slice(0, len(audio))]
-    n = min(b.stop - b.start for b in blocks)
+    n = min(b.stop - b.start for b in blocks) if blocks else len(audio)
     if not 0 <= max_lag < n // 2:
         raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got {max_lag}")
-    la = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(audio)
-    lv = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(visual)
-
-    def agreement(lag: int) -> float:
-        return nmi(np.concatenate([lv[b][:len(lv[b]) - lag] for b in blocks]),
-                   np.concatenate([la[b][lag:] for b in blocks]))
-
-    curve = np.array([agreement(lag) for lag in range(max_lag + 1)])
+    curve = agreement_curve(audio, visual, range(max_lag + 1), n_clusters, random_state, blocks)
     best = int(np.argmax(curve))
     if best == max_lag > 0:
         # The agreement still rises at the end of the search: the data support no shift inside it, and applying
@@ -57,6 +48,25 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
                       "0); if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=2)
         return LagEstimate(frames=0, gain=0.0, curve=curve, at_search_bound=True)
     return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
+
+
+def agreement_curve(audio: np.ndarray, visual: np.ndarray, lags, n_clusters: int, random_state: int = 0,
+                    blocks: list[slice] | None = None) -> np.ndarray:
+    """NMI (x100) between the K-means clustering of the audio frames t + lag and of the visual frames t, for
+    each of ``lags`` (frames are paired within each of ``blocks``; every lag under half the shortest)."""
+    audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
+    blocks = blocks or [slice(0, len(audio))]
+    lags = [int(lag) for lag in lags]
+    n = min(b.stop - b.start for b in blocks)
+    if not lags:
+        raise ValueError("lags is empty: give at least one shift")
+    if not 0 <= min(lags) <= max(lags) < n // 2:
+        raise ValueError(f"every lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got "
+                         f"{min(lags)}..{max(lags)}")
+    la = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(audio)
+    lv = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(visual)
+    return np.array([nmi(np.concatenate([lv[b][:len(lv[b]) - lag] for b in blocks]),
+                         np.concatenate([la[b][lag:] for b in blocks])) for lag in lags])
 
 
 def shift_earlier(X: np.ndarray, frames: int) -> np.ndarray:
