@@ -162,3 +162,25 @@ def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
     assert structure_measures.gate_of(0.6, 0.3, consensus) == "both"
     assert structure_measures.gate_of(0.6, 0.2, OmegaConf.create(auto)) == "audio"
     assert structure_measures.gate_of(0.6, 0.2, OmegaConf.create({"deciders": "both"})) == "both"
+
+
+def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each_look():
+    """bench/visual_descriptors.py's agreement is the estimator's own (catches the bench scoring another side or
+    lag than visual_selection compares), and its contingency gives each look's share per cluster."""
+    import visual_descriptors
+    from terrain.clustering import FeatureSwitchingClustering
+
+    rng = np.random.default_rng(0)
+    block = np.repeat(np.arange(4), 60)
+    truth, looks = block % 2, block // 2  # A1 and B1 look alike, A2 and B2: a colour both terrains share
+    features = {"audio": 3.0 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
+                "visual": 0.6 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
+                "image_stats": 3.0 * looks[:, None] + rng.normal(0, 0.05, (240, 3))}
+    fitted = FeatureSwitchingClustering(2, lag_frames="auto", max_lag_frames=90, scale="median",
+                                        visual_keys=["visual", "image_stats"], visual_selection="agreement").fit(features)
+    for keys in (("visual",), ("visual", "image_stats")):
+        agreement, lag, labels = visual_descriptors.side_scores(features, keys, 2, 0)
+        assert agreement == pytest.approx(fitted.visual_agreement_["+".join(keys)]) and len(labels) == 240
+    table = visual_descriptors._contingency("run", "stats", ("Pavement", "Mulch"),
+                                            np.stack([truth, np.zeros(240, dtype=int)], axis=1), looks)
+    assert "| Pavement / red brick | 120 | 0.50 | 0.50 |" in table and "| Mulch / brown | 120 | 0.50 | 0.50 |" in table

@@ -1,0 +1,93 @@
+"""Which visual descriptors follow the terrain and which follow looks that terrains share, on finished runs.
+
+    .venv/bin/python bench/visual_descriptors.py <run or multirun dir> [...] [--contingency]
+
+For every run below the given directories (as bench/select_variant.py reads them), encodes the train split and,
+for each candidate visual side of ``visual_selection: agreement`` (z_visual alone; z_visual with the frames'
+image statistics; the statistics alone, for comparison), prints what the selection measures without labels (the
+NMI between K-means of the lag-shifted audio and of that side, at its own lag estimate, as
+FeatureSwitchingClustering measures it) beside what it cannot see: the NMI of K-means on that side against the
+camera's terrain labels and, on synthetic scenes, against the look (terrain and appearance: each segment draws
+one of its terrain's looks, terrain/synthetic/library.py). A side whose groups follow looks more than terrains
+has groups that the audio does not share. ``--contingency`` also prints, per run and side, the share of each
+look's frames in each K-means cluster: looks of two terrains in one cluster are colours those terrains share.
+
+Development tool for issue 8 (use development scene seeds); labels are used only to score.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from sklearn.cluster import KMeans
+
+from terrain.callbacks.pseudo_labels import drive_kwargs
+from terrain.clustering import FeatureSwitchingClustering, nmi
+from terrain.clustering.sequences import recording_blocks
+from terrain.synthetic import CLASS_LIBRARY, split_route
+
+from finished_runs import finished_runs  # bench/
+
+SIDES = {"z_visual": ("visual",), "z_visual+stats": ("visual", "image_stats"), "stats": ("image_stats",)}
+
+
+def side_scores(features: dict[str, np.ndarray], keys: tuple[str, ...], n_clusters: int, seed: int,
+                recording_ids=None) -> tuple[float, int, np.ndarray]:
+    """(agreement with the audio, lag, K-means labels of the side) as the estimator measures and builds it."""
+    estimator = FeatureSwitchingClustering(n_clusters, random_state=seed, lag_frames="auto", visual_keys=keys,
+                                           scale="median")
+    audio, *visual = [features[k] for k in estimator.feature_keys]
+    side = estimator._visual_side(visual)
+    lag = estimator._estimate_lag(audio, side, recording_blocks(recording_ids, len(audio)))
+    labels = KMeans(n_clusters, n_init=4, random_state=seed).fit_predict(side)
+    return float(lag.curve[lag.frames]), lag.frames, labels
+
+
+def main(roots: list[str], contingency: bool = False) -> None:
+    print("| run | side | agreement with audio | lag | terrain NMI | look NMI | chosen |\n|---|---|---|---|---|---|---|")
+    tables = []
+    for run in finished_runs(roots):
+        dm, seed = run.datamodule, int(run.cfg.seed)
+        features = run.train_features()
+        truth, k = dm.labels("train"), dm.num_classes
+        route = split_route(dm.scene.root, "train")
+        looks = None
+        if route is not None:
+            # the scene's labels and its route agree but for a boundary frame or so (rounding at a segment's end)
+            if len(route.frame_camera_class) != len(truth) or (route.frame_camera_class != truth).mean() > 0.01:
+                raise SystemExit(f"{run.path}: the route's classes are not the train split's labels")
+            looks = route.frame_camera_look
+        rid = drive_kwargs(dm.splits["train"].recording_ids).get("recording_ids")
+        scores = {name: side_scores(features, keys, k, seed, rid) for name, keys in SIDES.items()}
+        chosen = max(("z_visual+stats", "z_visual"), key=lambda name: scores[name][0])  # the fullest on a tie
+        for name, (agreement, lag, labels) in scores.items():
+            look_nmi = nmi(np.unique(looks, axis=0, return_inverse=True)[1].ravel(), labels) if looks is not None \
+                else float("nan")
+            print(f"| {run.label} | {name} | {agreement:.1f} | {lag} | {nmi(truth, labels):.1f} | {look_nmi:.1f} | "
+                  f"{'yes' if name == chosen else ''} |", flush=True)
+            if contingency and looks is not None:
+                tables.append(_contingency(run.label, name, dm.classes, looks, labels))
+    for table in tables:
+        print(table)
+
+
+def _contingency(label: str, side: str, classes, looks: np.ndarray, labels: np.ndarray) -> str:
+    clusters = np.unique(labels)
+    lines = [f"\n{label}, {side}: share of each look's frames in each K-means cluster\n",
+             "| terrain / look | frames | " + " | ".join(f"cluster {c}" for c in clusters) + " |",
+             "|---|---|" + "---|" * len(clusters)]
+    for cls, look in np.unique(looks, axis=0):
+        rows = (looks[:, 0] == cls) & (looks[:, 1] == look)
+        name = CLASS_LIBRARY[classes[cls]].looks[look].name
+        shares = [(labels[rows] == c).mean() for c in clusters]
+        lines.append(f"| {classes[cls]} / {name} | {rows.sum()} | " + " | ".join(f"{s:.2f}" for s in shares) + " |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    ap.add_argument("--contingency", action="store_true", help="print each look's share in each K-means cluster")
+    args = ap.parse_args()
+    main(args.roots, args.contingency)
