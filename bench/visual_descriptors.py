@@ -3,10 +3,10 @@
     .venv/bin/python bench/visual_descriptors.py <run or multirun dir> [...] [--contingency]
 
 For every run below the given directories (as bench/select_variant.py reads them), encodes the train split and,
-for each candidate visual side of ``visual_selection: agreement`` (z_visual alone; z_visual with the frames'
-image statistics; the statistics alone, for comparison), prints what the selection measures without labels (the
-NMI between K-means of the lag-shifted audio and of that side, at its own lag estimate, as
-FeatureSwitchingClustering measures it) beside what it cannot see: the NMI of K-means on that side against the
+for each candidate visual side that ``visual_selection: agreement`` compares with the run's own clusterer (z_visual
+with and without the frames' image statistics: FeatureSwitchingClustering.visual_sides), prints what the
+selection measures without labels (the NMI between K-means of the lag-shifted audio and of that side, at its own
+lag estimate) beside what it cannot see: the NMI of K-means on that side against the
 camera's terrain labels and, on synthetic scenes, against the look (terrain and appearance: each segment draws
 one of its terrain's looks, terrain/synthetic/library.py). A side whose groups follow looks more than terrains
 has groups that the audio does not share. ``--contingency`` also prints, per run and side, the share of each
@@ -20,28 +20,25 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from hydra.utils import instantiate
+from sklearn.base import clone
 from sklearn.cluster import KMeans
 
-from terrain.callbacks.pseudo_labels import drive_kwargs
+from terrain.callbacks.pseudo_labels import drive_kwargs, for_scene
 from terrain.clustering import FeatureSwitchingClustering, nmi
-from terrain.clustering.sequences import recording_blocks
 from terrain.synthetic import CLASS_LIBRARY, split_route
 
 from finished_runs import finished_runs  # bench/
 
-SIDES = {"z_visual": ("visual",), "z_visual+stats": ("visual", "image_stats"), "stats": ("image_stats",)}
 
-
-def side_scores(features: dict[str, np.ndarray], keys: tuple[str, ...], n_clusters: int, seed: int,
-                recording_ids=None) -> tuple[float, int, np.ndarray]:
-    """(agreement with the audio, lag, K-means labels of the side) as the estimator measures and builds it."""
-    estimator = FeatureSwitchingClustering(n_clusters, random_state=seed, lag_frames="auto", visual_keys=keys,
-                                           scale="median")
-    audio, *visual = [features[k] for k in estimator.feature_keys]
-    side = estimator._visual_side(visual)
-    lag = estimator._estimate_lag(audio, side, recording_blocks(recording_ids, len(audio)))
-    labels = KMeans(n_clusters, n_init=4, random_state=seed).fit_predict(side)
-    return float(lag.curve[lag.frames]), lag.frames, labels
+def candidate_sides(run, features: dict[str, np.ndarray]):
+    """The run's own clusterer's candidate visual sides (its first consensus member's, with
+    ``visual_selection="agreement"`` whatever the run used), as FeatureSwitchingClustering.fit compares them."""
+    clusterer = for_scene(instantiate(run.cfg.clustering), run.datamodule.num_classes)
+    member = clusterer if isinstance(clusterer, FeatureSwitchingClustering) else \
+        clone(clusterer.estimator).set_params(n_clusters=clusterer.n_clusters, random_state=clusterer.random_state)
+    rid = drive_kwargs(run.datamodule.splits["train"].recording_ids).get("recording_ids")
+    return member.set_params(visual_selection="agreement").visual_sides(features, rid)
 
 
 def main(roots: list[str], contingency: bool = False) -> None:
@@ -57,17 +54,18 @@ def main(roots: list[str], contingency: bool = False) -> None:
             # the scene's labels and its route agree but for a boundary frame or so (rounding at a segment's end)
             if len(route.frame_camera_class) != len(truth) or (route.frame_camera_class != truth).mean() > 0.01:
                 raise SystemExit(f"{run.path}: the route's classes are not the train split's labels")
-            looks = route.frame_camera_look
-        rid = drive_kwargs(dm.splits["train"].recording_ids).get("recording_ids")
-        scores = {name: side_scores(features, keys, k, seed, rid) for name, keys in SIDES.items()}
-        chosen = max(("z_visual+stats", "z_visual"), key=lambda name: scores[name][0])  # the fullest on a tie
-        for name, (agreement, lag, labels) in scores.items():
-            look_nmi = nmi(np.unique(looks, axis=0, return_inverse=True)[1].ravel(), labels) if looks is not None \
-                else float("nan")
-            print(f"| {run.label} | {name} | {agreement:.1f} | {lag} | {nmi(truth, labels):.1f} | {look_nmi:.1f} | "
-                  f"{'yes' if name == chosen else ''} |", flush=True)
+            looks = np.unique(route.frame_camera_look, axis=0, return_inverse=True)[1].ravel()
+        sides = candidate_sides(run, features)
+        chosen = max(sides, key=lambda side: side.agreement)  # as fit chooses (the fullest on a tie)
+        for side in sides:
+            labels = KMeans(k, n_init=4, random_state=seed).fit_predict(side.frames)
+            look_nmi = nmi(looks, labels) if looks is not None else float("nan")
+            print(f"| {run.label} | {'+'.join(side.keys)} | {side.agreement:.1f} | "
+                  f"{side.lag.frames if side.lag is not None else run.cfg.clustering.get('lag_frames')} | "
+                  f"{nmi(truth, labels):.1f} | {look_nmi:.1f} | {'yes' if side is chosen else ''} |", flush=True)
             if contingency and looks is not None:
-                tables.append(_contingency(run.label, name, dm.classes, looks, labels))
+                tables.append(_contingency(run.label, "+".join(side.keys), dm.classes, route.frame_camera_look,
+                                           labels))
     for table in tables:
         print(table)
 

@@ -165,10 +165,15 @@ def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
 
 
 def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each_look():
-    """bench/visual_descriptors.py's agreement is the estimator's own (catches the bench scoring another side or
-    lag than visual_selection compares), and its contingency gives each look's share per cluster."""
+    """bench/visual_descriptors.py's candidate sides are those the run's own consensus compared (its first
+    member's agreements: catches the bench building another member, e.g. another seed or lag search), and its
+    contingency gives each look's share per cluster."""
+    from types import SimpleNamespace
+
+    from omegaconf import OmegaConf
+
     import visual_descriptors
-    from terrain.clustering import FeatureSwitchingClustering
+    from hydra.utils import instantiate
 
     rng = np.random.default_rng(0)
     block = np.repeat(np.arange(4), 60)
@@ -176,11 +181,18 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
     features = {"audio": 3.0 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
                 "visual": 0.6 * truth[:, None] + rng.normal(0, 0.3, (240, 2)),
                 "image_stats": 3.0 * looks[:, None] + rng.normal(0, 0.05, (240, 3))}
-    fitted = FeatureSwitchingClustering(2, lag_frames="auto", max_lag_frames=90, scale="median",
-                                        visual_keys=["visual", "image_stats"], visual_selection="agreement").fit(features)
-    for keys in (("visual",), ("visual", "image_stats")):
-        agreement, lag, labels = visual_descriptors.side_scores(features, keys, 2, 0)
-        assert agreement == pytest.approx(fitted.visual_agreement_["+".join(keys)]) and len(labels) == 240
+    clustering = {"_target_": "terrain.clustering.ConsensusClustering", "n_clusters": None, "random_state": 3,
+                  "components_per_cluster": [1, 2], "n_seeds": 1, "min_cluster_share": 0.0,
+                  "estimator": {"_target_": "terrain.clustering.FeatureSwitchingClustering", "scale": "median",
+                                "lag_frames": "auto", "max_lag_frames": 40, "visual_keys": ["visual", "image_stats"],
+                                "visual_selection": "agreement"}}
+    run = SimpleNamespace(cfg=OmegaConf.create({"clustering": clustering}), datamodule=SimpleNamespace(
+        num_classes=2, splits={"train": SimpleNamespace(recording_ids=None)}))
+    fitted = instantiate(OmegaConf.create(clustering)).set_params(n_clusters=2).fit(features)
+    sides = visual_descriptors.candidate_sides(run, features)
+    assert [s.keys for s in sides] == [("visual", "image_stats"), ("visual",)]
+    assert {"+".join(s.keys): s.agreement for s in sides} == pytest.approx(fitted.visual_agreement_)
+    assert max(sides, key=lambda s: s.agreement).keys == fitted.visual_keys_ == ("visual",)
     table = visual_descriptors._contingency("run", "stats", ("Pavement", "Mulch"),
                                             np.stack([truth, np.zeros(240, dtype=int)], axis=1), looks)
     assert "| Pavement / red brick | 120 | 0.50 | 0.50 |" in table and "| Mulch / brown | 120 | 0.50 | 0.50 |" in table

@@ -167,11 +167,12 @@ def test_a_consensus_estimates_the_lag_once_and_every_member_applies_it():
     assert bounded.lag_at_search_bound_ and {m.lag_frames_ for m in bounded.members_} == {0}
 
 
-def test_the_chosen_visual_side_brings_its_own_lag_and_the_run_logs_the_choice():
-    """visual_selection="agreement" with lag_frames="auto": each candidate side estimates the lag, and the
-    applied one is the chosen side's (catches the lag of the first candidate applied with another side). The
-    statistics here group 120-frame stretches that are no terrain (looks), so z_visual alone is chosen; the run
-    logs each candidate's agreement and the chosen side's size."""
+def test_a_run_logs_the_visual_choice_and_each_candidates_agreement():
+    """visual_selection="agreement" with lag_frames="auto" on latents with a known lead: the statistics group
+    120-frame stretches that are no terrain (looks), so z_visual alone is chosen, with the lead recovered; the
+    run logs each candidate's agreement and the chosen side's size, a run without the choice neither (catches a
+    metric of another candidate or a choice logged where none was made). Bad lags for the agreement are refused
+    by name."""
     from terrain.clustering.lag import agreement_curve
 
     truth, feats = _scene_latents(lag=25)
@@ -189,8 +190,49 @@ def test_the_chosen_visual_side_brings_its_own_lag_and_the_run_logs_the_choice()
     assert "visual_descriptors" not in cluster(feats, FeatureSwitchingClustering(None), {}, truth, 3).metrics
     with pytest.raises(ValueError, match="lags is empty"):
         agreement_curve(feats["audio"], feats["visual"], [], 3)
+    with pytest.raises(ValueError, match=r"lags must be whole numbers of frames, got \[2.5\]"):
+        agreement_curve(feats["audio"], feats["visual"], [2.5], 3)
+    with pytest.raises(ValueError, match=r"lag_frames=300 with visual_selection='agreement' must be under half the "
+                                         r"shortest recording \(480 frames\)"):
+        FeatureSwitchingClustering(3, lag_frames=300, visual_selection="agreement",
+                                   visual_keys=["visual", "image_stats"]).fit(feats)
     with pytest.raises(ValueError, match=r"every lag must be in \[0, n_frames / 2\) = \[0, 240\).*got 0\.\.240"):
         agreement_curve(feats["audio"], feats["visual"], range(241), 3)
+
+
+@pytest.mark.parametrize("full, alone, chosen, applied, warned", [
+    ((10, 80.0, False), (25, 40.0, False), ("visual", "image_stats"), 10, False),
+    ((0, 30.0, True), (25, 90.0, False), ("visual",), 25, False),  # the refused estimate is not the applied one
+    ((0, 95.0, True), (25, 40.0, False), ("visual", "image_stats"), 0, True),
+], ids=["full-side-lag", "unchosen-refusal-untold", "chosen-refusal-told"])
+def test_the_applied_lag_and_its_warning_are_the_chosen_sides(monkeypatch, full, alone, chosen, applied, warned):
+    """Each candidate side estimates its own lag (here a stand-in estimate per side: (lag, agreement at it,
+    refused at the bound)). The applied lag is the chosen side's, and a refusal at the search bound is told only
+    where it is the applied estimate's. Catches the first candidate's lag applied with another side, and a
+    warning of a side that was not chosen."""
+    import warnings
+
+    import terrain.clustering.estimators as estimators
+    from terrain.clustering.lag import LagEstimate
+
+    def stand_in(audio, visual, max_lag, n_clusters, random_state=0, blocks=None, warn=True):
+        frames, agreement, refused = full if visual.shape[1] == 6 else alone
+        curve = np.zeros(max_lag + 1)
+        curve[frames] = agreement
+        return LagEstimate(frames, agreement - curve[0], curve, refused)
+
+    monkeypatch.setattr(estimators, "estimate_lag", stand_in)
+    truth, feats = _scene_latents()
+    feats["image_stats"] = np.random.default_rng(1).normal(size=(len(truth), 3))
+    estimator = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=40,
+                                           visual_selection="agreement", visual_keys=["visual", "image_stats"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fitted = estimator.fit(feats)
+    told = [w for w in caught if "search bound (40 frames)" in str(w.message)]
+    assert fitted.visual_keys_ == chosen and fitted.lag_frames_ == applied
+    assert fitted.lag_at_search_bound_ == warned and len(told) == int(warned)
+    assert fitted.visual_agreement_ == {"visual+image_stats": full[1], "visual": alone[1]}
 
 
 @pytest.mark.slow

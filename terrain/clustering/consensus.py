@@ -142,8 +142,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         with threadpool_limits(limits=1, user_api="blas"):
             first = []
             params = members[0].get_params()
-            if "auto" in (params.get("lag_frames"), params.get("deciders")) \
-                    or params.get("visual_selection", "all") != "all":
+            chooses_visual = params.get("visual_selection", "all") != "all" and len(params.get("visual_keys", ())) > 1
+            if "auto" in (params.get("lag_frames"), params.get("deciders")) or chooses_visual:
                 # the camera-wheel lag is the platform's, and which modality (and visual descriptor) has terrain
                 # structure the data's, not settings to vary: the first member estimates them, the others apply
                 # its estimates (one estimate, not one per seed)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import warnings
-
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -24,7 +24,7 @@ from terrain.clustering._validation import as_features, check_positive_int_or_no
 from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
-from terrain.clustering.lag import agreement_curve, estimate_lag, shift_earlier
+from terrain.clustering.lag import LagEstimate, agreement_curve, estimate_lag, shift_earlier, warn_at_search_bound
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
@@ -99,6 +99,15 @@ class _SequenceDistance:
 
     def __call__(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         return combine_distances(*self.parts(rows, cols), switching=self.switching)
+
+
+@dataclass(frozen=True)
+class VisualSide:
+    """A candidate visual side of eq. 3 (FeatureSwitchingClustering.visual_sides)."""
+    keys: tuple[str, ...]  # its descriptors (feature keys)
+    frames: np.ndarray  # (n_frames, d): what eq. 3 averages per sequence on the visual side
+    lag: LagEstimate | None  # its camera-wheel lag estimate (lag_frames="auto"), else None
+    agreement: float  # NMI (x100) of K-means of the audio at its lag and of it; NaN where it is the only candidate
 
 
 def _dense(labels: np.ndarray) -> np.ndarray:
@@ -189,7 +198,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The feature keys of eq. 3's visual side: ``["visual"]`` (the paper's z_visual) or, not in the paper,
         ``["visual", "image_stats"]``: z_visual and the frames' colour and texture statistics
         (terrain.models.components.image_statistics), each standardised and concatenated, for the texture the
-        visual VAE does not keep. Only eq. 3 reads the further keys; the joint proposal reads the first.
+        visual VAE does not keep. Eq. 3, the lag estimate and the structure gate read the further keys; the
+        joint proposal reads the first alone.
     visual_selection : {"all", "agreement"}
         Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
         every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
@@ -333,32 +343,18 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         blocks = recording_blocks(recording_ids, len(za))
         if self.scale == "zscore":
             za = standardise(za)
+        sides = self._visual_sides(za, visual, blocks)
+        # the best agreement with the audio; the first (fullest) candidate on a tie
+        chosen = max(sides, key=lambda side: side.agreement) if len(sides) > 1 else sides[0]
+        self.visual_keys_ = chosen.keys
+        self.visual_agreement_ = {"+".join(side.keys): side.agreement for side in sides} if len(sides) > 1 else {}
+        zv = chosen.frames
         self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = self.lag_frames, float("nan"), None
-        self.visual_agreement_ = {}
-        candidates = self._visual_candidates()
-        descriptors = dict(zip(self.visual_keys, visual))
-        sides = {keys: self._visual_side([descriptors[k] for k in keys]) for keys in candidates}
-        lags, lag_warnings = {}, {}
-        for keys, zv in sides.items():  # one lag estimate per candidate side; with several, each one's agreement
-            if self.lag_frames == "auto" and len(sides) == 1:
-                lags[keys] = self._estimate_lag(za, zv, blocks)
-            elif self.lag_frames == "auto":
-                # a candidate's warning (its estimate at the search bound) is given only if that side is chosen
-                with warnings.catch_warnings(record=True) as lag_warnings[keys]:
-                    warnings.simplefilter("always")
-                    lags[keys] = self._estimate_lag(za, zv, blocks)
-            if len(sides) > 1:
-                self.visual_agreement_["+".join(keys)] = float(
-                    lags[keys].curve[lags[keys].frames] if keys in lags else
-                    agreement_curve(za, zv, [self.lag_frames], self._working_clusters(), self.random_state, blocks)[0])
-        # the best agreement; the first (fullest) candidate on a tie
-        self.visual_keys_ = max(candidates, key=lambda keys: self.visual_agreement_.get("+".join(keys), 0.0))
-        zv = sides[self.visual_keys_]
-        for caught in lag_warnings.get(self.visual_keys_, []):
-            warnings.warn(caught.message, caught.category, stacklevel=2)
-        if self.lag_frames == "auto":
-            lag = lags[self.visual_keys_]
-            self.lag_frames_, self.lag_gain_, self.lag_at_search_bound_ = lag.frames, lag.gain, lag.at_search_bound
+        if chosen.lag is not None:
+            self.lag_frames_, self.lag_gain_ = chosen.lag.frames, chosen.lag.gain
+            self.lag_at_search_bound_ = chosen.lag.at_search_bound
+            if chosen.lag.at_search_bound:  # only the applied estimate's refusal is told
+                warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
         proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(visual[0])])
@@ -404,26 +400,42 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 
-    def _visual_candidates(self) -> list[tuple[str, ...]]:
-        """The visual sides ``visual_selection`` chooses from, the fullest first: ``visual_keys`` itself, or
-        every set of its first key with any of the others."""
+    def visual_sides(self, X: Mapping[str, np.ndarray], recording_ids=None) -> list[VisualSide]:
+        """The candidate visual sides of eq. 3 that ``fit`` chooses from (one unless ``visual_selection=
+        "agreement"``), the fullest first, each with its lag estimate and its agreement with the audio."""
+        self._validate()
+        za, *visual = _features(X, self.feature_keys)
+        za = standardise(za) if self.scale == "zscore" else za
+        return self._visual_sides(za, visual, recording_blocks(recording_ids, len(za)))
+
+    def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice]) -> list[VisualSide]:
         first, *further = self.visual_keys
         if self.visual_selection == "all" or not further:
-            return [tuple(self.visual_keys)]
-        subsets = [c for r in range(len(further), -1, -1) for c in itertools.combinations(further, r)]
-        return [(first, *c) for c in subsets]
-
-    def _visual_side(self, descriptors: list[np.ndarray]) -> np.ndarray:
-        # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike in
-        # eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs by its
-        # number of columns)
-        zv = descriptors[0] if len(descriptors) == 1 else np.hstack([standardise(v) for v in descriptors])
-        return standardise(zv) if self.scale == "zscore" else zv
-
-    def _estimate_lag(self, za: np.ndarray, zv: np.ndarray, blocks: list[slice]):
+            candidates = [tuple(self.visual_keys)]
+        else:  # every set of the first key with any of the others, the fullest first
+            candidates = [(first, *c) for r in range(len(further), -1, -1) for c in itertools.combinations(further, r)]
+        descriptors = dict(zip(self.visual_keys, visual))
         shortest = min(b.stop - b.start for b in blocks)
-        return estimate_lag(za, zv, min(self.max_lag_frames, shortest // 2 - 1), self._working_clusters(),
-                            self.random_state, blocks)
+        if len(candidates) > 1 and self.lag_frames != "auto" and not self.lag_frames < shortest // 2:
+            raise ValueError(f"lag_frames={self.lag_frames} with visual_selection='agreement' must be under half the "
+                             f"shortest recording ({shortest} frames): the agreement pairs frames t and t + lag")
+        sides = []
+        for keys in candidates:
+            # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike
+            # in eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs
+            # by its number of columns)
+            frames = descriptors[keys[0]] if len(keys) == 1 else np.hstack([standardise(descriptors[k]) for k in keys])
+            frames = standardise(frames) if self.scale == "zscore" else frames
+            lag = None
+            if self.lag_frames == "auto":  # each side's own estimate; fit warns for the applied one only
+                lag = estimate_lag(za, frames, min(self.max_lag_frames, shortest // 2 - 1), self._working_clusters(),
+                                   self.random_state, blocks, warn=False)
+            agreement = float("nan")
+            if len(candidates) > 1:
+                agreement = float(lag.curve[lag.frames] if lag is not None else agreement_curve(
+                    za, frames, [self.lag_frames], self._working_clusters(), self.random_state, blocks)[0])
+            sides.append(VisualSide(keys, frames, lag, agreement))
+        return sides
 
     def _working_clusters(self) -> int:
         """The cluster count the lag estimate and the structure measure use (with "auto": half the bound)."""

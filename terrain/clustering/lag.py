@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.cluster import KMeans
 
+from terrain.checks import is_int
 from terrain.clustering._validation import as_features
 from terrain.clustering.metrics import nmi
 
@@ -29,14 +30,16 @@ class LagEstimate:
 
 
 def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters: int,
-                 random_state: int = 0, blocks: list[slice] | None = None) -> LagEstimate:
+                 random_state: int = 0, blocks: list[slice] | None = None, warn: bool = True) -> LagEstimate:
     """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring.
 
     ``blocks``: the frames of each recording (drive); frames are paired only within one, and ``max_lag`` must be
-    under half the shortest.
+    under half the shortest. ``warn=False``: an estimate at the search bound is refused without a warning (the
+    caller warns with :func:`warn_at_search_bound` where it applies that estimate).
     """
+    audio = as_features(audio, "audio")
     n = min(b.stop - b.start for b in blocks) if blocks else len(audio)
-    if not 0 <= max_lag < n // 2:
+    if not is_int(max_lag) or not 0 <= max_lag < n // 2:
         raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got {max_lag}")
     curve = agreement_curve(audio, visual, range(max_lag + 1), n_clusters, random_state, blocks)
     best = int(np.argmax(curve))
@@ -44,10 +47,16 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
         # The agreement still rises at the end of the search: the data support no shift inside it, and applying
         # the bound as if it were an estimate shifted a whole route's audio by 3 s (docs/RESULTS.md, "The
         # camera-wheel lag in the consensus"). No shift then.
-        warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag "
-                      "0); if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=2)
+        if warn:
+            warn_at_search_bound(max_lag, stacklevel=3)
         return LagEstimate(frames=0, gain=0.0, curve=curve, at_search_bound=True)
     return LagEstimate(frames=best, gain=float(curve[best] - curve[0]), curve=curve)
+
+
+def warn_at_search_bound(max_lag: int, stacklevel: int = 2) -> None:
+    """The warning of an estimate refused at the search bound (lag 0 applied)."""
+    warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag 0); "
+                  "if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=stacklevel)
 
 
 def agreement_curve(audio: np.ndarray, visual: np.ndarray, lags, n_clusters: int, random_state: int = 0,
@@ -56,7 +65,9 @@ def agreement_curve(audio: np.ndarray, visual: np.ndarray, lags, n_clusters: int
     each of ``lags`` (frames are paired within each of ``blocks``; every lag under half the shortest)."""
     audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
     blocks = blocks or [slice(0, len(audio))]
-    lags = [int(lag) for lag in lags]
+    lags = list(lags)
+    if not all(is_int(lag) for lag in lags):
+        raise ValueError(f"lags must be whole numbers of frames, got {lags}")
     n = min(b.stop - b.start for b in blocks)
     if not lags:
         raise ValueError("lags is empty: give at least one shift")
