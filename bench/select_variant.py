@@ -78,15 +78,15 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] 
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "min_structure_ratio": 0.45,
     "structure_measure": "gain"}
 # ... the silhouette ratio again, but a modality with a silhouette of 0.25 or more always decides: the shipped
-# ours_plus from d0ece5d to f6b55c0
+# ours_plus since d0ece5d (but for f6b55c0 to the commit after 8b9598b, which shipped the "selected" variant)
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "structure_floor": 0.25}
 # ... with z_visual alone on eq. 3's visual side (the statistics nowhere)
 CANDIDATES["consensus x4,6,8 joint share0.05 lag deciders floor0.25 anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"], "visual_keys": ["visual"]}
 # ... and the image statistics on eq. 3's visual side only where z_visual with them agrees better with the audio
-# than z_visual alone (visual_selection="agreement"; docs/RESULTS.md, "Which visual descriptors decide"): the
-# shipped ours_plus since f6b55c0
+# than z_visual alone (visual_selection="agreement"; docs/RESULTS.md, "Which visual descriptors decide": met
+# its development rule by one run, lost on the first reported seed; not adopted)
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 selected"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"],
     "visual_selection": "agreement"}
