@@ -78,7 +78,7 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag gain-deciders anchor30"] 
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "min_structure_ratio": 0.45,
     "structure_measure": "gain"}
 # ... the silhouette ratio again, but a modality with a silhouette of 0.25 or more always decides: the shipped
-# ours_plus since d0ece5d (but for f6b55c0 to the commit after 8b9598b, which shipped the "selected" variant)
+# ours_plus since d0ece5d (but for f6b55c0 to 8b9598b, which shipped the "selected" variant)
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders anchor30"], "structure_floor": 0.25}
 # ... with z_visual alone on eq. 3's visual side (the statistics nowhere)

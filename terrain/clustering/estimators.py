@@ -204,10 +204,11 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
         every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
         further one, the set whose K-means clustering agrees best with the audio's (NMI at the applied lag, at
-        the estimated one with ``lag_frames="auto"``; terrain.clustering.lag), the full set on a tie. The
-        terrain is what the wheel hears and the camera sees alike; a descriptor whose groups share less with the
-        audio carries groups that are not terrain (colours that two terrains share, docs/RESULTS.md, "Which
-        visual descriptors decide"). Resolved in ``visual_keys_``.
+        the estimated one with ``lag_frames="auto"``; terrain.clustering.lag), the full set on a tie. The idea:
+        the terrain is what the wheel hears and the camera sees alike, so a side whose groups share less with
+        the audio holds more groups that are not terrain. Not used by ``ours_plus``: it met its development rule
+        by one run and lost on the first reported seed (docs/RESULTS.md, "Which visual descriptors decide").
+        Resolved in ``visual_keys_``.
 
     Attributes
     ----------
