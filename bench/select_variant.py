@@ -1,6 +1,6 @@
 """Score clustering variants on the latents of finished runs, without retraining (how ours_plus was chosen).
 
-    .venv/bin/python bench/select_variant.py <run or multirun dir> [...] [--only NAME ...]
+    .venv/bin/python bench/select_variant.py <run or multirun dir> [...] [--only NAME ...] [--set KEY=VALUE ...]
 
 For every run below the given directories (each with checkpoints/representation.ckpt and .hydra/config.yaml of
 an AudioVisualVAE experiment and its metrics.json), encodes the train split once and prints the NMI of each candidate in CANDIDATES,
@@ -13,6 +13,7 @@ import argparse
 import statistics
 
 import numpy as np
+import yaml
 
 from terrain.callbacks.pseudo_labels import drive_kwargs
 from terrain.clustering import ConsensusClustering, FeatureSwitchingClustering, nmi, sequence_ceiling_nmi
@@ -101,11 +102,28 @@ def make(params: dict, k: int, seed: int):
     return ConsensusClustering(FeatureSwitchingClustering(**params), n_clusters=k, random_state=seed, **consensus)
 
 
-def main(roots: list[str], only: list[str] | None = None) -> None:
+def overrides(settings: list[str]) -> dict:
+    """``["lag_frames=25", "visual_keys=[visual]"]`` -> ``{"lag_frames": 25, "visual_keys": ["visual"]}`` (values
+    read as YAML).
+
+    >>> overrides(["lag_frames=25", "visual_keys=[visual]"])
+    {'lag_frames': 25, 'visual_keys': ['visual']}
+    """
+    parsed = {}
+    for setting in settings:
+        key, sep, value = setting.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set takes key=value, got {setting!r}")
+        parsed[key] = yaml.safe_load(value)
+    return parsed
+
+
+def main(roots: list[str], only: list[str] | None = None, settings: dict | None = None) -> None:
     unknown = sorted(set(only or ()) - set(CANDIDATES))
     if unknown:
         raise SystemExit(f"unknown candidates {unknown}; known: {list(CANDIDATES)}")
-    candidates = {n: p for n, p in CANDIDATES.items() if not only or n in only}
+    # --set: the same member parameters for every candidate (e.g. a fixed lag, to separate it from a choice)
+    candidates = {n: {**p, **(settings or {})} for n, p in CANDIDATES.items() if not only or n in only}
     scores: dict[str, list[float]] = {name: [] for name in candidates}
     # per scene, over the runs' seeds: each candidate and the run's own logged baselines ("name@run")
     per_scene: dict[str, dict[str, list[float]]] = {}
@@ -156,5 +174,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
     ap.add_argument("--only", nargs="+", default=None, help="candidate names (default: all)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="member parameters set in every candidate (values read as YAML), e.g. lag_frames=25")
     args = ap.parse_args()
-    main(args.roots, args.only)
+    main(args.roots, args.only, overrides(args.set))

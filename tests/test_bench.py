@@ -196,3 +196,14 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
     table = visual_descriptors._contingency("run", "stats", ("Pavement", "Mulch"),
                                             np.stack([truth, np.zeros(240, dtype=int)], axis=1), looks)
     assert "| Pavement / red brick | 120 | 0.50 | 0.50 |" in table and "| Mulch / brown | 120 | 0.50 | 0.50 |" in table
+
+
+def test_select_variant_sets_member_parameters_read_as_yaml_and_refuses_a_setting_without_a_value():
+    """--set lag_frames=25 must reach the member as the int 25 (a string would be refused by fit as a lag), and
+    a setting without "=" is named."""
+    import select_variant
+
+    assert select_variant.overrides(["lag_frames=25", "visual_keys=[visual]", "deciders=auto"]) == {
+        "lag_frames": 25, "visual_keys": ["visual"], "deciders": "auto"}
+    with pytest.raises(SystemExit, match="--set takes key=value, got 'lag_frames'"):
+        select_variant.overrides(["lag_frames"])
