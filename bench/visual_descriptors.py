@@ -26,19 +26,26 @@ from sklearn.cluster import KMeans
 
 from terrain.callbacks.pseudo_labels import drive_kwargs, for_scene
 from terrain.clustering import FeatureSwitchingClustering, nmi
+from terrain.clustering.estimators import best_visual_side
 from terrain.synthetic import CLASS_LIBRARY, split_route
 
 from finished_runs import finished_runs  # bench/
 
 
-def candidate_sides(run, features: dict[str, np.ndarray]):
-    """The run's own clusterer's candidate visual sides (its first consensus member's, with
-    ``visual_selection="agreement"`` whatever the run used), as FeatureSwitchingClustering.fit compares them."""
+def run_member(run) -> FeatureSwitchingClustering:
+    """The run's own clusterer (its first consensus member) with ``visual_selection="agreement"`` whatever the run
+    used."""
     clusterer = for_scene(instantiate(run.cfg.clustering), run.datamodule.num_classes)
     member = clusterer if isinstance(clusterer, FeatureSwitchingClustering) else \
         clone(clusterer.estimator).set_params(n_clusters=clusterer.n_clusters, random_state=clusterer.random_state)
+    return member.set_params(visual_selection="agreement")
+
+
+def candidate_sides(run, features: dict[str, np.ndarray], member: FeatureSwitchingClustering | None = None):
+    """The candidate visual sides of the run's member (:func:`run_member`), as FeatureSwitchingClustering.fit
+    compares them."""
     rid = drive_kwargs(run.datamodule.splits["train"].recording_ids).get("recording_ids")
-    return member.set_params(visual_selection="agreement").visual_sides(features, rid)
+    return (member or run_member(run)).visual_sides(features, rid)
 
 
 def main(roots: list[str], contingency: bool = False) -> None:
@@ -55,13 +62,14 @@ def main(roots: list[str], contingency: bool = False) -> None:
             if len(route.frame_camera_class) != len(truth) or (route.frame_camera_class != truth).mean() > 0.01:
                 raise SystemExit(f"{run.path}: the route's classes are not the train split's labels")
             looks = np.unique(route.frame_camera_look, axis=0, return_inverse=True)[1].ravel()
-        sides = candidate_sides(run, features)
-        chosen = max(sides, key=lambda side: side.agreement)  # as fit chooses (the fullest on a tie)
+        member = run_member(run)
+        sides = candidate_sides(run, features, member)
+        chosen = best_visual_side(sides)
         for side in sides:
             labels = KMeans(k, n_init=4, random_state=seed).fit_predict(side.frames)
             look_nmi = nmi(looks, labels) if looks is not None else float("nan")
             print(f"| {run.label} | {'+'.join(side.keys)} | {side.agreement:.1f} | "
-                  f"{side.lag.frames if side.lag is not None else run.cfg.clustering.get('lag_frames')} | "
+                  f"{side.lag.frames if side.lag is not None else member.lag_frames} | "
                   f"{nmi(truth, labels):.1f} | {look_nmi:.1f} | {'yes' if side is chosen else ''} |", flush=True)
             if contingency and looks is not None:
                 tables.append(_contingency(run.label, "+".join(side.keys), dm.classes, route.frame_camera_look,

@@ -174,6 +174,7 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
 
     import visual_descriptors
     from hydra.utils import instantiate
+    from terrain.clustering.estimators import best_visual_side
 
     rng = np.random.default_rng(0)
     block = np.repeat(np.arange(4), 60)
@@ -192,7 +193,7 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
     sides = visual_descriptors.candidate_sides(run, features)
     assert [s.keys for s in sides] == [("visual", "image_stats"), ("visual",)]
     assert {"+".join(s.keys): s.agreement for s in sides} == pytest.approx(fitted.visual_agreement_)
-    assert max(sides, key=lambda s: s.agreement).keys == fitted.visual_keys_ == ("visual",)
+    assert best_visual_side(sides).keys == fitted.visual_keys_ == ("visual",)
     table = visual_descriptors._contingency("run", "stats", ("Pavement", "Mulch"),
                                             np.stack([truth, np.zeros(240, dtype=int)], axis=1), looks)
     assert "| Pavement / red brick | 120 | 0.50 | 0.50 |" in table and "| Mulch / brown | 120 | 0.50 | 0.50 |" in table

@@ -110,6 +110,12 @@ class VisualSide:
     agreement: float  # NMI (x100) of K-means of the audio at its lag and of it; NaN where it is the only candidate
 
 
+def best_visual_side(sides: Sequence[VisualSide]) -> VisualSide:
+    """The side ``visual_selection="agreement"`` uses: the best agreement with the audio, the first (fullest) on a
+    tie; a lone candidate is itself."""
+    return max(sides, key=lambda side: side.agreement)
+
+
 def _dense(labels: np.ndarray) -> np.ndarray:
     """Cluster ids 0..K-1 with no gaps, in order of first appearance of each sorted id."""
     return np.unique(labels, return_inverse=True)[1].astype(np.int64)
@@ -345,8 +351,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if self.scale == "zscore":
             za = standardise(za)
         sides = self._visual_sides(za, visual, blocks)
-        # the best agreement with the audio; the first (fullest) candidate on a tie
-        chosen = max(sides, key=lambda side: side.agreement) if len(sides) > 1 else sides[0]
+        chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
         self.visual_agreement_ = {"+".join(side.keys): side.agreement for side in sides} if len(sides) > 1 else {}
         zv = chosen.frames
