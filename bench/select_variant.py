@@ -92,6 +92,12 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"],
     "visual_selection": "agreement"}
 
+# ... with the standardised MFCCs (the audio VAE's input) on eq. 3's audio side instead of z_audio, or beside it
+# (audio_keys; docs/RESULTS.md, "The MFCCs on eq. 3's audio side": not adopted)
+for name, keys in (("mfcc", ["mfcc"]), ("z_audio+mfcc", ["audio", "mfcc"])):
+    CANDIDATES[f"consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 {name}"] = {
+        **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"], "audio_keys": keys}
+
 
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""

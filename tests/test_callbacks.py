@@ -158,6 +158,8 @@ def test_callback_hands_its_result_forward_and_leaves_the_datamodule_alone(tmp_p
     assert set(result.metrics) >= {"nmi", "nmi_audio_em", "nmi_with_stats", "n_sequences", "mapped_accuracy"}
     # the frames' colour and texture statistics travel with the latents (a baseline needing them is not skipped)
     assert result.features["image_stats"].shape == (240, 12) and not result.skipped_baselines
+    # and so do the audio VAE's inputs, frame by frame in time order (audio_keys: [mfcc] reads them)
+    np.testing.assert_array_equal(result.features["mfcc"], dm.frames_batch("train", np.arange(240))["mfcc"].numpy())
     rows = read_csv(tmp_path / "pseudo_labels.csv")
     assert len(rows) == 240 and [int(r["pseudo_label"]) for r in rows] == result.labels.tolist()
     assert [r["label"] for r in rows] == [dm.classes[c] for c in dm.labels("train")]

@@ -13,6 +13,7 @@ from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering,
                                 PosteriorArgmax, agglomerate, concat_distance, merge_short_sequences, nmi,
                                 sequence_bounds, sequence_ids, sequence_means, switching_distance,
                                 weighted_silhouette)
+from terrain.clustering.affinity import standardise
 
 
 def test_clustering_package_is_torch_free():
@@ -155,9 +156,15 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(max_em_frames=0), "max_em_frames must be a positive int or None, got 0"),
     (FrameClustering("em", ["audio"], max_em_frames=2.5), "max_em_frames must be a positive int or None, got 2.5"),
     (FeatureSwitchingClustering(visual_keys="visual"), "visual_keys must be a non-empty list of distinct feature "
-                                                       "keys other than 'audio'.*got 'visual'"),
-    (FeatureSwitchingClustering(visual_keys=["visual", "audio"]), "visual_keys must be a non-empty list"),
+                                                       "keys .*got 'visual'"),
+    (FeatureSwitchingClustering(visual_keys=["visual", "audio"]), r"audio_keys and visual_keys share \['audio'\]: "
+                                                                  "a feature is on one side of eq. 3"),
     (FeatureSwitchingClustering(visual_keys=[]), r"visual_keys must be a non-empty list.*got \[\]"),
+    (FeatureSwitchingClustering(audio_keys=[]), r"audio_keys must be a non-empty list.*got \[\]"),
+    (FeatureSwitchingClustering(audio_keys="mfcc"), "audio_keys must be a non-empty list of distinct feature keys "
+                                                    r"\(e.g. \['audio'\] or \['mfcc'\]\), got 'mfcc'"),
+    (FeatureSwitchingClustering(audio_keys=["mfcc", "mfcc"]), "audio_keys must be a non-empty list of distinct"),
+    (FeatureSwitchingClustering(audio_keys=["audio", "visual"]), r"audio_keys and visual_keys share \['visual'\]"),
     (FeatureSwitchingClustering(visual_selection="best"), "visual_selection must be one of .'all', 'agreement'., "
                                                           "got 'best'"),
     (FrameClustering("dbscan"), "method must be one of"),
@@ -201,6 +208,36 @@ def test_a_second_visual_descriptor_joins_eq3s_visual_side():
     with pytest.raises(ValueError, match=r"X lacks feature keys \['image_stats'\]"):
         both.fit({"audio": feats["audio"], "visual": feats["visual"]})
 
+
+def test_audio_keys_choose_what_every_audio_step_reads():
+    """``audio_keys=["mfcc"]`` is the fit with X["audio"] replaced by the MFCCs (the lag estimate, the joint
+    proposal, the structure gate and eq. 3 all read it), and ``["audio", "mfcc"]`` the fit on both, each
+    standardised and joined. The MFCCs here hear the terrain 6 frames late, z_audio is noise: a step that still
+    read z_audio would give another lag, other proposals or another gate. Catches the key being read in one place
+    only, or joined unstandardised."""
+    rng = np.random.default_rng(0)
+    truth = np.repeat(np.arange(6) % 3, 70)
+    heard = np.r_[truth[:6], truth[:-6]]  # the wheel reaches each stretch 6 frames after the camera
+    feats = {"audio": rng.normal(0, 1.0, (420, 3)),
+             "mfcc": 4.0 * np.eye(3)[heard] + rng.normal(0, 0.3, (420, 3)),
+             "visual": 4.0 * np.eye(3)[truth] + rng.normal(0, 0.3, (420, 3))}
+    kw = dict(scale="median", proposal="audio_visual", lag_frames="auto", max_lag_frames=20, deciders="auto",
+              components_per_cluster=2)
+    cases = {("mfcc",): feats["mfcc"],
+             ("audio", "mfcc"): np.hstack([standardise(feats["audio"]), standardise(feats["mfcc"])])}
+    for keys, audio_side in cases.items():
+        fitted = FeatureSwitchingClustering(3, audio_keys=list(keys), **kw).fit(feats)
+        same = FeatureSwitchingClustering(3, **kw).fit({"audio": audio_side, "visual": feats["visual"]})
+        assert fitted.lag_frames_ == same.lag_frames_ and fitted.structure_ == same.structure_
+        assert fitted.deciders_ == same.deciders_
+        np.testing.assert_array_equal(fitted.audio_labels_, same.audio_labels_)
+        np.testing.assert_array_equal(fitted.labels_, same.labels_)
+    mfcc = FeatureSwitchingClustering(3, audio_keys=["mfcc"], **kw).fit(feats)
+    default = FeatureSwitchingClustering(3, **kw).fit(feats)
+    assert abs(mfcc.lag_frames_ - 6) <= 1 and default.lag_frames_ != mfcc.lag_frames_  # the data tell them apart
+    assert mfcc.structure_["audio"] > default.structure_["audio"]
+    with pytest.raises(ValueError, match=r"X lacks feature keys \['mfcc'\]"):
+        mfcc.fit({"audio": feats["audio"], "visual": feats["visual"]})
 
 def _crossed_looks(stats_follow: str, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Four stretches A1 B1 A2 B2: the audio and (weakly) z_visual separate A from B; the frame statistics

@@ -32,6 +32,9 @@ estimator:
   # its development rule by one run and lost 5.5 NMI on the first reported seed (docs/RESULTS.md, "Which visual
   # descriptors decide"); not adopted.
   visual_selection: all
+  # z_audio on eq. 3's audio side (the MFCCs instead of it, or beside it: audio_keys [mfcc] or [audio, mfcc], did
+  # not meet their development rule; docs/RESULTS.md, "The MFCCs on eq. 3's audio side")
+  audio_keys: [audio]
   lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
   # A modality whose frames have under 0.6x the other's cluster structure (silhouette of K-means, no labels) and
   # under 0.25 (below "weak" structure) does not decide eq. 3: a vibration channel without terrain structure

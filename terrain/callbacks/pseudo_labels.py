@@ -32,14 +32,16 @@ from terrain.log import RankedLogger
 from terrain.models.components import IMAGE_STATS_KEY, image_statistics
 
 log = RankedLogger(__name__)
+MFCC_KEY = "mfcc"  # the frames' standardised MFCCs (the datamodule's batch key), beside the latents
 
 
 def encode_split(module: L.LightningModule, datamodule, split: str = "train") -> dict[str, np.ndarray]:
-    """The representation's features of every frame of a split, in time order, by feature key, and the frames'
-    colour and texture statistics (``image_stats``: not learned; what ``visual_keys: [visual, image_stats]`` adds
-    to eq. 3's visual side, as ours_plus's members do)."""
+    """The representation's features of every frame of a split, in time order, by feature key, and two that are
+    not learned: the frames' colour and texture statistics (``image_stats``: what ``visual_keys: [visual,
+    image_stats]`` adds to eq. 3's visual side, as ours_plus's members do) and the standardised MFCCs the audio
+    VAE is fed (``mfcc``: what ``audio_keys`` can put on eq. 3's audio side)."""
     def encode(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        return {**module.encode(batch), IMAGE_STATS_KEY: image_statistics(batch["image"])}
+        return {**module.encode(batch), IMAGE_STATS_KEY: image_statistics(batch["image"]), MFCC_KEY: batch["mfcc"]}
 
     return map_batches(module, datamodule.frames_dataloader(split), encode)
 
@@ -326,7 +328,7 @@ class PseudoLabelCallback(L.Callback):
         header = ["frame", "pseudo label"] + (["ground truth"] if truth is not None else [])
         meta = [[str(i), str(result.labels[i])] + ([dm.classes[truth[i]]] if truth is not None else []) for i in pick]
         for key, z in result.features.items():
-            if key == IMAGE_STATS_KEY:  # not a latent: twelve pixel statistics, no projector view needed
+            if key in (IMAGE_STATS_KEY, MFCC_KEY):  # not latents (pixel statistics, the audio input): no projector view
                 continue
             writer.add_embedding(torch.from_numpy(z[pick]), metadata=meta, metadata_header=header, label_img=thumbs,
                                  tag=f"latent_{key}", global_step=trainer.global_step)

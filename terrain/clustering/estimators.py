@@ -60,6 +60,13 @@ def _features(X: Mapping[str, np.ndarray], keys: Sequence[str]) -> list[np.ndarr
     return arrays
 
 
+def joined(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """One side of eq. 3 from its descriptors: a lone one as it is; several each standardised (unit expected
+    squared norm) and concatenated, so that each weighs alike in the side's distances (``scale="zscore"``
+    standardises the joined columns again, where each then weighs by its number of columns)."""
+    return arrays[0] if len(arrays) == 1 else np.hstack([standardise(a) for a in arrays])
+
+
 class _SequenceDistance:
     """Eq. 3 (or the concatenation it replaces) between any sequences, scaled as the reference sequences' own
     matrices: ``distance(rows, cols)`` builds only the block asked for."""
@@ -206,6 +213,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         (terrain.models.components.image_statistics), each standardised and concatenated, for the texture the
         visual VAE does not keep. Eq. 3, the lag estimate and the structure gate read the further keys; the
         joint proposal reads the first alone.
+    audio_keys : sequence of str
+        The feature keys of eq. 3's audio side, joined as ``visual_keys`` are: ``["audio"]`` (the paper's
+        z_audio) or, not in the paper, ``["mfcc"]`` (the standardised MFCCs the audio VAE is fed:
+        terrain.callbacks.encode_split) or ``["audio", "mfcc"]``. Every step that reads the audio (the lag
+        estimate, the sequence proposal, the structure gate, eq. 3) reads this side. Not used by ``ours_plus``
+        (docs/RESULTS.md, "The MFCCs on eq. 3's audio side").
     visual_selection : {"all", "agreement"}
         Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
         every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
@@ -260,8 +273,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
                  visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6,
                  structure_floor: float | None = None, structure_measure: str = "silhouette",
-                 visual_selection: str = "all"):
+                 visual_selection: str = "all", audio_keys: Sequence[str] = ("audio",)):
         self.n_clusters = n_clusters
+        self.audio_keys = audio_keys
         self.visual_selection = visual_selection
         self.deciders = deciders
         self.min_structure_ratio = min_structure_ratio
@@ -288,17 +302,30 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
 
     @property
     def feature_keys(self) -> tuple[str, ...]:
-        """What ``fit`` reads from X (the pseudo-label callback skips a baseline whose keys are missing)."""
-        keys = self.visual_keys
-        if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys \
-                or not all(isinstance(k, str) for k in keys) or "audio" in keys or len(set(keys)) != len(keys):
-            raise ValueError("visual_keys must be a non-empty list of distinct feature keys other than 'audio' "
-                             f"(e.g. ['visual'] or ['visual', 'image_stats']), got {keys!r}")
-        return ("audio", *keys)
+        """What ``fit`` reads from X (the pseudo-label callback skips a baseline whose keys are missing): the audio
+        side's keys, then the visual side's."""
+        for name, keys, example in (("audio_keys", self.audio_keys, "['audio'] or ['mfcc']"),
+                                    ("visual_keys", self.visual_keys, "['visual'] or ['visual', 'image_stats']")):
+            if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys \
+                    or not all(isinstance(k, str) for k in keys) or len(set(keys)) != len(keys):
+                raise ValueError(f"{name} must be a non-empty list of distinct feature keys (e.g. {example}), "
+                                 f"got {keys!r}")
+        shared = sorted(set(self.audio_keys) & set(self.visual_keys))
+        if shared:
+            raise ValueError(f"audio_keys and visual_keys share {shared}: a feature is on one side of eq. 3, got "
+                             f"audio_keys={list(self.audio_keys)!r}, visual_keys={list(self.visual_keys)!r}")
+        return (*self.audio_keys, *self.visual_keys)
+
+    def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The audio side's frames (its keys joined as :func:`joined` does; z-scored with ``scale="zscore"``) and
+        the visual keys' frames, one array per key (the candidate sides join them)."""
+        arrays = _features(X, self.feature_keys)
+        za = joined(arrays[:len(self.audio_keys)])
+        return (standardise(za) if self.scale == "zscore" else za), arrays[len(self.audio_keys):]
 
     def _validate(self) -> None:
         _check_n_clusters(self.n_clusters)
-        self.feature_keys  # noqa: B018 (validates visual_keys)
+        self.feature_keys  # noqa: B018 (validates audio_keys and visual_keys)
         if self.n_sequence_components is not None:
             _check_n_clusters(self.n_sequence_components, "n_sequence_components")
         if self.linkage not in LINKAGES:
@@ -343,13 +370,11 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         """``recording_ids`` (n_frames,): the drive of each frame, when a split holds several; sequences and the
         lag shift then stay within each drive."""
         self._validate()
-        za, *visual = _features(X, self.feature_keys)
+        za, visual = self._sides(X)
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
-        if self.scale == "zscore":
-            za = standardise(za)
         sides = self._visual_sides(za, visual, blocks)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
@@ -410,8 +435,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         """The candidate visual sides of eq. 3 that ``fit`` chooses from (one unless ``visual_selection=
         "agreement"``), the fullest first, each with its lag estimate and its agreement with the audio."""
         self._validate()
-        za, *visual = _features(X, self.feature_keys)
-        za = standardise(za) if self.scale == "zscore" else za
+        za, visual = self._sides(X)
         return self._visual_sides(za, visual, recording_blocks(recording_ids, len(za)))
 
     def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice]) -> list[VisualSide]:
@@ -427,10 +451,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              f"shortest recording ({shortest} frames): the agreement pairs frames t and t + lag")
         sides = []
         for keys in candidates:
-            # several visual descriptors: each standardised (unit expected squared norm) so that each weighs alike
-            # in eq. 3's distances (scale="zscore" standardises the joined columns again, where each then weighs
-            # by its number of columns)
-            frames = descriptors[keys[0]] if len(keys) == 1 else np.hstack([standardise(descriptors[k]) for k in keys])
+            frames = joined([descriptors[k] for k in keys])
             frames = standardise(frames) if self.scale == "zscore" else frames
             lag = None
             if self.lag_frames == "auto":  # each side's own estimate; fit warns for the applied one only
