@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import sys
 
 import numpy as np
@@ -225,9 +226,10 @@ def test_audio_keys_choose_what_every_audio_step_reads():
               components_per_cluster=2)
     cases = {("mfcc",): feats["mfcc"],
              ("audio", "mfcc"): np.hstack([standardise(feats["audio"]), standardise(feats["mfcc"])])}
-    for keys, audio_side in cases.items():
-        fitted = FeatureSwitchingClustering(3, audio_keys=list(keys), **kw).fit(feats)
-        same = FeatureSwitchingClustering(3, **kw).fit({"audio": audio_side, "visual": feats["visual"]})
+    for (keys, audio_side), scale in itertools.product(cases.items(), ("median", "zscore")):
+        fitted = FeatureSwitchingClustering(3, audio_keys=list(keys), **{**kw, "scale": scale}).fit(feats)
+        same = FeatureSwitchingClustering(3, **{**kw, "scale": scale}).fit({"audio": audio_side,
+                                                                           "visual": feats["visual"]})
         assert fitted.lag_frames_ == same.lag_frames_ and fitted.structure_ == same.structure_
         assert fitted.deciders_ == same.deciders_
         np.testing.assert_array_equal(fitted.audio_labels_, same.audio_labels_)
@@ -238,6 +240,7 @@ def test_audio_keys_choose_what_every_audio_step_reads():
     assert mfcc.structure_["audio"] > default.structure_["audio"]
     with pytest.raises(ValueError, match=r"X lacks feature keys \['mfcc'\]"):
         mfcc.fit({"audio": feats["audio"], "visual": feats["visual"]})
+
 
 def _crossed_looks(stats_follow: str, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Four stretches A1 B1 A2 B2: the audio and (weakly) z_visual separate A from B; the frame statistics

@@ -67,7 +67,7 @@ class PseudoLabels:
     labels: np.ndarray  # (N,) int64 cluster id per train frame
     audio_labels: np.ndarray | None  # (N,) the sequence EM's component per frame, where the clusterer has one
     sequence_ids: np.ndarray | None  # (N,) sequence index per frame, where the clusterer has sequences
-    features: dict[str, np.ndarray]  # the train frames as the clusterers saw them (latents, image_stats), by key
+    features: dict[str, np.ndarray]  # the train frames as the clusterers saw them (latents, image_stats, mfcc), by key
     baseline_labels: dict[str, np.ndarray] = field(default_factory=dict)
     skipped_baselines: list[str] = field(default_factory=list)  # need feature keys the representation lacks
     metrics: dict[str, float] = field(default_factory=dict)

@@ -2,8 +2,9 @@
 work; ``fit`` validates; ``fit_predict`` comes from :class:`~sklearn.base.ClusterMixin`).
 
 ``X`` is a mapping of per-frame latent features in time order, keyed by *feature key*: ``{"audio": (N, da),
-"visual": (N, dv)}`` from the VAEs (with ``"image_stats": (N, 12)``, the frames' colour and texture statistics
-from terrain.callbacks.encode_split), ``{"vade_posterior": (N, K)}`` from VaDE. Each estimator names the keys it needs
+"visual": (N, dv)}`` from the VAEs (with ``"image_stats": (N, 12)``, the frames' colour and texture statistics,
+and ``"mfcc": (N, n_mfcc)``, the standardised MFCCs, from terrain.callbacks.encode_split), ``{"vade_posterior":
+(N, K)}`` from VaDE. Each estimator names the keys it needs
 in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a representation does not produce.
 """
 
@@ -217,8 +218,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         The feature keys of eq. 3's audio side, joined as ``visual_keys`` are: ``["audio"]`` (the paper's
         z_audio) or, not in the paper, ``["mfcc"]`` (the standardised MFCCs the audio VAE is fed:
         terrain.callbacks.encode_split) or ``["audio", "mfcc"]``. Every step that reads the audio (the lag
-        estimate, the sequence proposal, the structure gate, eq. 3) reads this side. Not used by ``ours_plus``
-        (docs/RESULTS.md, "The MFCCs on eq. 3's audio side").
+        estimate, the sequence proposal, the structure gate, eq. 3) reads this side. ``ours_plus`` keeps
+        ``["audio"]`` (docs/RESULTS.md, "The MFCCs on eq. 3's audio side").
     visual_selection : {"all", "agreement"}
         Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
         every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
