@@ -7,9 +7,10 @@
 silhouette. A silhouette measures how separable some K groups are, not whether they are terrain (docs/RESULTS.md,
 "The gate's measure"). This compares it with the agreement of K-means fits from different starts
 (terrain.clustering.structure, ``measure="agreement"``) on finished runs: for every run and modality, on the frames
-the gate measures (z_audio shifted by the run's camera-wheel lag; the run's visual descriptors, each standardised
-and joined), both measures, and the NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against
-the terrain the modality senses (z_audio unshifted against the floor under the wheel on a synthetic scene, else
+the gate measures (the run's audio side, z_audio unless its ``audio_keys`` say otherwise, shifted by the run's
+camera-wheel lag; the run's visual descriptors; several keys each standardised and joined), both measures, and the
+NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against the terrain the modality senses (the
+audio side unshifted against the floor under the wheel on a synthetic scene, else
 the camera's labels; the visual frames against the camera's labels). Then, over all runs, each measure's rank
 correlation with that NMI, and on how many runs each measure orders the two modalities as their NMI does. Labels
 score only.
@@ -23,7 +24,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from terrain.clustering import FeatureSwitchingClustering, FrameClustering, nmi, shift_earlier
-from terrain.clustering.affinity import standardise
+from terrain.clustering.estimators import joined
 from terrain.clustering.structure import cluster_structure, deciders_by_structure
 from terrain.synthetic import split_route
 
@@ -33,12 +34,12 @@ MEASURES = ("silhouette", "agreement")
 MODALITIES = ("audio", "visual")
 
 
-def gate_frames(features: dict[str, np.ndarray], visual_keys=("visual",), lag_frames: int = 0) -> dict[str, np.ndarray]:
-    """What the gate measures: z_audio shifted ``lag_frames`` earlier, and the ``visual_keys`` descriptors (one as
-    it is, several each standardised and joined, as FeatureSwitchingClustering joins them)."""
-    visual = [features[k] for k in visual_keys]
-    return {"audio": shift_earlier(features["audio"], lag_frames),
-            "visual": visual[0] if len(visual) == 1 else np.hstack([standardise(v) for v in visual])}
+def gate_frames(features: dict[str, np.ndarray], visual_keys=("visual",), lag_frames: int = 0,
+                audio_keys=("audio",)) -> dict[str, np.ndarray]:
+    """What the gate measures: the ``audio_keys`` side shifted ``lag_frames`` earlier, and the ``visual_keys``
+    side, each joined as FeatureSwitchingClustering joins them (one key as it is, several each standardised)."""
+    return {"audio": shift_earlier(joined([features[k] for k in audio_keys]), lag_frames),
+            "visual": joined([features[k] for k in visual_keys])}
 
 
 def run_scores(measured: dict[str, np.ndarray], scored: dict[str, np.ndarray], terrain: dict[str, np.ndarray],
@@ -97,9 +98,11 @@ def main(roots: list[str]) -> None:
         estimator = run.cfg.clustering.get("estimator", run.cfg.clustering)
         lag = cluster.get("lag_frames")
         features = run.train_features()
+        audio_keys = estimator.get("audio_keys", ["audio"])
         measured = gate_frames(features, estimator.get("visual_keys", ["visual"]),
-                               int(lag) if lag is not None and np.isfinite(lag) else 0)
-        scored = {**measured, "audio": features["audio"]}  # the audio against the floor it was recorded on
+                               int(lag) if lag is not None and np.isfinite(lag) else 0, audio_keys)
+        # the audio against the floor it was recorded on (unshifted)
+        scored = {**measured, "audio": joined([features[k] for k in audio_keys])}
         row = run_scores(measured, scored, {"audio": heard, "visual": labels}, dm.num_classes, seed)
         rows.append(row)
         gate = gate_of(cluster.get("structure_audio"), cluster.get("structure_visual"), run.cfg.clustering)

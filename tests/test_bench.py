@@ -156,6 +156,8 @@ def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
     assert joined["visual"].shape == (600, 7) and abs((joined["visual"] ** 2).sum(1).mean() - 2) < 1e-6
     assert joined["audio"][0, 0] == 5 and joined["audio"][-1, 0] == 599  # row t is row t + 5, the last repeats
     np.testing.assert_array_equal(structure_measures.gate_frames(features)["visual"], frames["visual"])
+    both = structure_measures.gate_frames({**features, "mfcc": frames["visual"]}, audio_keys=["audio", "mfcc"])
+    assert both["audio"].shape == (600, 5) and abs((both["audio"] ** 2).sum(1).mean() - 2) < 1e-6  # as the fit joins
     auto = {"deciders": "auto", "min_structure_ratio": 0.6, "structure_floor": 0.25}
     consensus = OmegaConf.create({"estimator": auto})
     assert structure_measures.gate_of(0.6, 0.2, consensus) == "audio"
