@@ -389,7 +389,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                 warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
-        proposer = za if self.proposal == "audio" else np.hstack([standardise(za), standardise(visual[0])])
+        proposer = za if self.proposal == "audio" else joined([za, visual[0]])
         self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                      self.max_clusters, self.n_init, self.max_em_frames)
         smoothed = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
