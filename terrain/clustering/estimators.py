@@ -318,11 +318,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         return (*self.audio_keys, *self.visual_keys)
 
     def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The audio side's frames (its keys joined as :func:`joined` does; z-scored with ``scale="zscore"``) and
-        the visual keys' frames, one array per key (the candidate sides join them)."""
+        """The audio side's frames (:meth:`_side`) and the visual keys' frames, one array per key (the candidate
+        visual sides join them)."""
         arrays = _features(X, self.feature_keys)
-        za = joined(arrays[:len(self.audio_keys)])
-        return (standardise(za) if self.scale == "zscore" else za), arrays[len(self.audio_keys):]
+        return self._side(arrays[:len(self.audio_keys)]), arrays[len(self.audio_keys):]
+
+    def _side(self, descriptors: Sequence[np.ndarray]) -> np.ndarray:
+        """One side of eq. 3 as every step reads it: its descriptors joined (:func:`joined`), z-scored with
+        ``scale="zscore"``."""
+        side = joined(descriptors)
+        return standardise(side) if self.scale == "zscore" else side
 
     def _validate(self) -> None:
         _check_n_clusters(self.n_clusters)
@@ -452,8 +457,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              f"shortest recording ({shortest} frames): the agreement pairs frames t and t + lag")
         sides = []
         for keys in candidates:
-            frames = joined([descriptors[k] for k in keys])
-            frames = standardise(frames) if self.scale == "zscore" else frames
+            frames = self._side([descriptors[k] for k in keys])
             lag = None
             if self.lag_frames == "auto":  # each side's own estimate; fit warns for the applied one only
                 lag = estimate_lag(za, frames, min(self.max_lag_frames, shortest // 2 - 1), self._working_clusters(),
