@@ -97,6 +97,11 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
 for name, keys in (("mfcc", ["mfcc"]), ("z_audio+mfcc", ["audio", "mfcc"])):
     CANDIDATES[f"consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 {name}"] = {
         **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"], "audio_keys": keys}
+# ... with the MFCCs as the audio side only where z_audio's K-means agrees with theirs under 50 NMI (the new
+# ours_plus; docs/RESULTS.md, "When z_audio loses its input's groups")
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"],
+    "audio_fallback_keys": ["mfcc"], "min_audio_agreement": 50}
 
 
 def make(params: dict, k: int, seed: int):

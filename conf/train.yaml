@@ -54,7 +54,7 @@ baselines:
     n_clusters: null
     random_state: "${seed}"
     n_jobs: ${if_null:${threads},-1}
-    estimator: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, proposal: audio_visual, n_init: 1, min_cluster_share: 0.05, visual_keys: [visual, image_stats], visual_selection: all, audio_keys: [audio], lag_frames: auto, deciders: auto, min_structure_ratio: 0.6, structure_floor: 0.25, structure_measure: silhouette, max_em_frames: 6000, max_sequences: 1000, n_clusters: null}
+    estimator: {_target_: terrain.clustering.FeatureSwitchingClustering, scale: median, proposal: audio_visual, n_init: 1, min_cluster_share: 0.05, visual_keys: [visual, image_stats], visual_selection: all, audio_keys: [audio], audio_fallback_keys: [mfcc], min_audio_agreement: 50, lag_frames: auto, deciders: auto, min_structure_ratio: 0.6, structure_floor: 0.25, structure_measure: silhouette, max_em_frames: 6000, max_sequences: 1000, n_clusters: null}
 
 # After every epoch (checkpoints/<stage>.ckpt, with the random generators' states): what `resume` continues from.
 save_checkpoints: true

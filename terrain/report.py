@@ -55,6 +55,7 @@ DIAGNOSTICS = {
     "switch_visual_share": ("share of sequence pairs vision decides in eq. 3 (%)", 100.0),
     "lag_frames": ("camera-wheel lag applied (frames)", 1.0),
     "lag_at_search_bound": ("lag estimate refused at the search bound, lag 0 applied (% of runs)", 100.0),
+    "audio_fallback": ("audio side replaced by audio_fallback_keys (% of runs)", 100.0),
     "true_lag_frames": ("true camera-wheel lag (frames)", 1.0),
     "mapped_accuracy": ("pseudo labels named by the Hungarian map, right (%)", 1.0),
 }

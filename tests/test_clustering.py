@@ -168,6 +168,15 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(audio_keys=["audio", "visual"]), r"audio_keys and visual_keys share \['visual'\]"),
     (FeatureSwitchingClustering(visual_selection="best"), "visual_selection must be one of .'all', 'agreement'., "
                                                           "got 'best'"),
+    (FeatureSwitchingClustering(audio_fallback_keys="mfcc"), "audio_fallback_keys must be a non-empty list of "
+                                                             r"distinct feature keys \(e.g. \['mfcc'\], or None\), got 'mfcc'"),
+    (FeatureSwitchingClustering(audio_fallback_keys=["visual"]), r"audio_fallback_keys and visual_keys share "
+                                                                 r"\['visual'\]: a feature is on one side of eq. 3"),
+    (FeatureSwitchingClustering(audio_fallback_keys=["audio"]), r"audio_fallback_keys=\['audio'\] is the audio side "
+                                                                "itself"),
+    (FeatureSwitchingClustering(min_audio_agreement=150), r"min_audio_agreement must be in \[0, 100\] \(NMI x100\), "
+                                                          "got 150"),
+    (FeatureSwitchingClustering(min_audio_agreement=True), r"min_audio_agreement must be in \[0, 100\].*got True"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])
@@ -240,6 +249,9 @@ def test_audio_keys_choose_what_every_audio_step_reads():
     assert mfcc.structure_["audio"] > default.structure_["audio"]
     with pytest.raises(ValueError, match=r"X lacks feature keys \['mfcc'\]"):
         mfcc.fit({"audio": feats["audio"], "visual": feats["visual"]})
+    with pytest.raises(ValueError, match=r"X lacks feature keys \['mfcc'\]"):  # the fallback reads it as well
+        FeatureSwitchingClustering(3, audio_fallback_keys=["mfcc"]).fit({"audio": feats["audio"],
+                                                                          "visual": feats["visual"]})
 
 
 def _crossed_looks(stats_follow: str, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:

@@ -460,24 +460,32 @@ def _pure_noise_audio_scene(seed: int):
     return rng, truth, zv, za
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed):
+@pytest.mark.parametrize("seed, mfcc", [(0, "compressed"), (1, "compressed"), (0, "independent")])
+def test_ours_plus_follows_vision_when_the_audio_is_pure_noise(seed, mfcc):
     """Audio without terrain information (smooth noise, as MFCCs of overlapping 2.8 s windows are), and image
     statistics as a second, equally noisy view of the terrain (as statistics of the same frames would be): the
     shipped ours_plus (from conf/train.yaml, the same as experiment=ours_plus) stays within 5 NMI of visual-only
     EM, while the paper's audio-proposed sequences cut across terrains and cost ours 25+ NMI. Catches a proposal
     that lets the statistics' noise cut the sequences (then the noise audio decides the merges: 75.7 for one
-    fit of seed 1 before the proposal read z_visual alone) and a consensus that follows its worst member."""
+    fit of seed 1 before the proposal read z_visual alone) and a consensus that follows its worst member. The
+    MFCCs are noise too, z_audio's input (``compressed``: z_audio a linear image of them) or noise of their own
+    (``independent``). K-means of a cloud without groups is not stable under such a map, so the audio fallback
+    may replace z_audio by the MFCCs in either case (it does in two of these three); the labels must hold either
+    way (catches a fallback side that proposes or merges across terrains where z_audio did not)."""
     from pathlib import Path
 
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
+    from scipy.ndimage import uniform_filter1d
 
     from terrain.clustering import FrameClustering
+    from terrain.clustering.affinity import standardise
 
     rng, truth, zv, za = _pure_noise_audio_scene(seed)
     stats = np.eye(3)[truth] @ rng.normal(size=(3, 12)) + rng.normal(0, 1.0, (len(truth), 12))
-    X = {"audio": za / za.std(0), "visual": zv, "image_stats": stats}
+    noise = uniform_filter1d(rng.normal(size=(len(truth), 4)), 84, axis=0)
+    mfccs = za @ rng.normal(size=(4, 26)) if mfcc == "compressed" else noise @ rng.normal(size=(4, 26))
+    X = {"audio": za / za.std(0), "visual": zv, "image_stats": stats, "mfcc": standardise(mfccs)}
     conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
     conf.seed = seed
     plus = instantiate(conf.baselines.ours_plus, n_clusters=3).fit(X)
@@ -639,3 +647,52 @@ def test_consensus_slivers_do_not_outvote_the_long_segments():
     assert auto._combine().n_clusters_ >= 2
     with pytest.raises(ValueError, match=r"anchor_frames must be a non-negative int, got -1"):
         ConsensusClustering(FeatureSwitchingClustering(), 2, anchor_frames=-1).fit(_scene_latents()[1])
+
+
+def _audio_that_follows_the_speed(seed: int = 0):
+    """The route of _scene_latents with MFCCs that hear the terrain (and a little of the speed), a z_visual that
+    holds little terrain (as on Playground), and two draws of z_audio: one compresses the MFCCs (a linear image
+    of them, plus noise), the other follows the platform's speed (fast and slow stretches of 100 frames, out of
+    step with the terrain) and keeps little terrain, as the reported Playground seed 1's audio VAE did."""
+    rng = np.random.default_rng(seed)
+    truth, feats = _scene_latents(visual_scale=0.1, seed=seed)
+    feats["visual"] += rng.normal(0, 0.5, feats["visual"].shape)
+    fast = (np.arange(len(truth)) // 100) % 2
+    mfcc = np.c_[feats["audio"], 0.5 * fast] + rng.normal(0, 0.3, (len(truth), 3))
+    kept = mfcc @ rng.normal(size=(3, 4)) + rng.normal(0, 0.1, (len(truth), 4))
+    lost = np.c_[6.0 * fast, 0.1 * feats["audio"]] + rng.normal(0, 0.3, (len(truth), 3))
+    return truth, feats["visual"], mfcc, kept, lost
+
+
+def test_the_mfccs_replace_a_z_audio_that_lost_their_groups():
+    """audio_fallback_keys=["mfcc"]: a z_audio whose K-means groups are its input's keeps its place (the fit is
+    the default one), a z_audio that follows the speed instead gives way to the MFCCs in every audio step (the fit
+    is audio_keys=["mfcc"]'s, and finds the terrain the lost z_audio cannot); in a consensus the first member
+    chooses and every member reads the chosen side; a run logs the agreement and the choice. Catches a fallback
+    that never fires, one that fires on a good z_audio, a choice made per member, and a metric that says the
+    wrong side."""
+    from terrain.clustering import ConsensusClustering
+
+    truth, zv, mfcc, kept, lost = _audio_that_follows_the_speed()
+    kw = dict(scale="median", proposal="audio_visual", deciders="auto", components_per_cluster=2)
+    fallback = dict(audio_fallback_keys=["mfcc"], min_audio_agreement=50)
+    good = FeatureSwitchingClustering(3, **kw, **fallback).fit({"audio": kept, "visual": zv, "mfcc": mfcc})
+    plain = FeatureSwitchingClustering(3, **kw).fit({"audio": kept, "visual": zv})
+    assert not good.audio_fallback_ and good.audio_keys_ == ("audio",) and good.audio_agreement_ >= 50
+    np.testing.assert_array_equal(good.labels_, plain.labels_)
+    X = {"audio": lost, "visual": zv, "mfcc": mfcc}
+    swapped = FeatureSwitchingClustering(3, **kw, **fallback).fit(X)
+    on_mfcc = FeatureSwitchingClustering(3, audio_keys=["mfcc"], **kw).fit(X)
+    stays = FeatureSwitchingClustering(3, **kw).fit(X)
+    assert swapped.audio_fallback_ and swapped.audio_keys_ == ("mfcc",) and swapped.audio_agreement_ < 20
+    np.testing.assert_array_equal(swapped.labels_, on_mfcc.labels_)
+    assert swapped.structure_ == on_mfcc.structure_
+    assert nmi(truth, swapped.labels_) > nmi(truth, stays.labels_) + 20
+    consensus = ConsensusClustering(FeatureSwitchingClustering(**kw, **fallback), 3, components_per_cluster=[1, 2],
+                                    n_seeds=2, min_cluster_share=0.0).fit(X)
+    assert consensus.audio_fallback_ and consensus.audio_keys_ == ("mfcc",)
+    assert {m.audio_keys_ for m in consensus.members_} == {("mfcc",)}
+    assert consensus.audio_agreement_ == consensus.members_[0].audio_agreement_
+    metrics = cluster(X, FeatureSwitchingClustering(None, **kw, **fallback), {}, truth, 3).metrics
+    assert metrics["audio_fallback"] == 1.0 and metrics["audio_agreement"] == pytest.approx(swapped.audio_agreement_)
+    assert "audio_agreement" not in cluster(X, FeatureSwitchingClustering(None, **kw), {}, truth, 3).metrics

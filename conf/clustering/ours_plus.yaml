@@ -35,6 +35,12 @@ estimator:
   # z_audio on eq. 3's audio side (the MFCCs instead of it, or beside it: audio_keys [mfcc] or [audio, mfcc], did
   # not meet their development rule; docs/RESULTS.md, "The MFCCs on eq. 3's audio side")
   audio_keys: [audio]
+  # ...unless z_audio's K-means clusters agree with its own input's, the MFCCs', under 50 NMI: that draw of the
+  # audio VAE has lost the groups its input holds (one split a drive by speed, agreement 1.1; every other run
+  # measured 63.8 or more), and the MFCCs are the audio side (docs/RESULTS.md, "When z_audio loses its input's
+  # groups")
+  audio_fallback_keys: [mfcc]
+  min_audio_agreement: 50
   lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
   # A modality whose frames have under 0.6x the other's cluster structure (silhouette of K-means, no labels) and
   # under 0.25 (below "weak" structure) does not decide eq. 3: a vibration channel without terrain structure

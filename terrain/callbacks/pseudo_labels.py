@@ -149,9 +149,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
     eq. 3 (``structure_audio``, ``structure_visual``), each candidate visual side's agreement with the audio
-    where the visual descriptors were chosen (``visual_agreement_<keys>``, ``visual_descriptors``), how much a
-    consensus's members agree (``consensus_agreement``) and how good they are (``member_nmi_min`` / ``_mean`` /
-    ``_max``: a low maximum
+    where the visual descriptors were chosen (``visual_agreement_<keys>``, ``visual_descriptors``), the audio side's
+    agreement with its fallback and whether the fallback replaced it (``audio_agreement``, ``audio_fallback``),
+    how much a consensus's members agree (``consensus_agreement``) and how good they are (``member_nmi_min`` /
+    ``_mean`` / ``_max``: a low maximum
     means every fit is wrong; a consensus below the members' mean, that the vote lost), and for synthetic scenes
     the cap of a lag-blind audio-led labelling (``lag_ceiling_nmi``) and the true camera-wheel lag
     (``true_lag_frames``, both from scene.yaml) with the applied lag's error (``lag_error_frames``: applied - true).
@@ -208,6 +209,10 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
         metrics[f"visual_agreement_{keys.replace('+', '_')}"] = float(value)
     if getattr(model, "visual_agreement_", None):
         metrics["visual_descriptors"] = float(len(model.visual_keys_))
+    # audio_fallback_keys: how far the audio side's clusters agree with its input's, and whether it was replaced
+    if np.isfinite(getattr(model, "audio_agreement_", float("nan"))):
+        metrics["audio_agreement"] = float(model.audio_agreement_)
+        metrics["audio_fallback"] = float(model.audio_fallback_)
     if lag_ceiling_nmi is not None:
         metrics["lag_ceiling_nmi"] = float(lag_ceiling_nmi)
     if true_lag_frames is not None:

@@ -89,6 +89,10 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
     visual_keys_, visual_agreement_ : tuple, dict
         The descriptors of the members' visual side and, with ``visual_selection="agreement"``, each candidate's
         agreement with the audio: the first member chooses, the others apply its choice.
+    audio_keys_, audio_agreement_, audio_fallback_ : tuple, float, bool
+        The descriptors of the members' audio side, with ``audio_fallback_keys`` the agreement that chose it (NaN
+        without one), and whether the fallback replaced ``audio_keys``: the first member chooses, the others
+        apply its choice.
     """
 
     def __init__(self, estimator=None, n_clusters: int | str = 4, components_per_cluster=(4, 6, 8),
@@ -143,15 +147,18 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
             first = []
             params = members[0].get_params()
             chooses_visual = params.get("visual_selection", "all") != "all" and len(params.get("visual_keys", ())) > 1
-            if "auto" in (params.get("lag_frames"), params.get("deciders")) or chooses_visual:
-                # the camera-wheel lag is the platform's, and which modality (and visual descriptor) has terrain
-                # structure the data's, not settings to vary: the first member estimates them, the others apply
-                # its estimates (one estimate, not one per seed)
+            chooses_audio = params.get("audio_fallback_keys") is not None
+            if "auto" in (params.get("lag_frames"), params.get("deciders")) or chooses_visual or chooses_audio:
+                # the camera-wheel lag is the platform's, and which modality (and audio and visual descriptor) has
+                # terrain structure the data's, not settings to vary: the first member estimates them, the others
+                # apply its estimates (one estimate, not one per seed)
                 first = [members[0].fit(X, recording_ids=recording_ids)]
                 resolved = {key: getattr(first[0], f"{key}_") for key in ("lag_frames", "deciders", "visual_keys")
                             if key in params}
                 if "visual_selection" in params:
                     resolved["visual_selection"] = "all"  # the chosen visual_keys, as they are
+                if chooses_audio:  # the chosen audio side, as it is
+                    resolved.update(audio_keys=first[0].audio_keys_, audio_fallback_keys=None)
                 members = [m.set_params(**resolved) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
@@ -162,6 +169,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.structure_ = getattr(self.members_[0], "structure_", {"audio": float("nan"), "visual": float("nan")})
         self.visual_keys_ = tuple(getattr(self.members_[0], "visual_keys_", ()))
         self.visual_agreement_ = dict(getattr(self.members_[0], "visual_agreement_", {}))
+        self.audio_keys_ = tuple(getattr(self.members_[0], "audio_keys_", ()))
+        self.audio_agreement_ = float(getattr(self.members_[0], "audio_agreement_", float("nan")))
+        self.audio_fallback_ = bool(getattr(self.members_[0], "audio_fallback_", False))
         return self._combine(recording_ids)
 
     def _combine(self, recording_ids=None) -> "ConsensusClustering":

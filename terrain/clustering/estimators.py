@@ -220,6 +220,15 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         terrain.callbacks.encode_split) or ``["audio", "mfcc"]``. Every step that reads the audio (the lag
         estimate, the sequence proposal, the structure gate, eq. 3) reads this side. ``ours_plus`` keeps
         ``["audio"]`` (docs/RESULTS.md, "The MFCCs on eq. 3's audio side").
+    audio_fallback_keys : sequence of str or None
+        None (the paper), or (not in the paper) the keys of a fallback audio side, e.g. ``["mfcc"]``: where the
+        K-means clustering of the ``audio_keys`` side agrees with that of the fallback side (NMI x100, same
+        frames, K = ``n_clusters``) below ``min_audio_agreement``, the fallback side replaces it in every audio
+        step. The idea: z_audio is a compression of the MFCCs, so its groups are theirs; a draw of the audio VAE
+        that groups the frames otherwise (one split a drive by the platform's speed, agreement 1.1) has lost
+        what its input holds. Resolved in ``audio_keys_``.
+    min_audio_agreement : float
+        In [0, 100]: the threshold of ``audio_fallback_keys``.
     visual_selection : {"all", "agreement"}
         Which of ``visual_keys`` eq. 3's visual side (and the lag estimate, and the structure gate) reads:
         every one, or (not in the paper) "agreement": of the sets that hold the first key with or without each
@@ -264,6 +273,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     visual_agreement_ : dict
         ``visual_selection="agreement"``: each candidate set (its keys joined by "+") and its agreement with the
         audio (NMI x100); empty otherwise.
+    audio_keys_ : tuple of str
+        The descriptors eq. 3's audio side read (``audio_keys``, or ``audio_fallback_keys`` where they replaced it).
+    audio_agreement_ : float
+        NMI (x100) of the ``audio_keys`` side's K-means and the fallback side's; NaN without ``audio_fallback_keys``.
+    audio_fallback_ : bool
+        The fallback side replaced the ``audio_keys`` side.
     """
 
     def __init__(self, n_clusters: int | str = 4, n_sequence_components: int | str | None = None,
@@ -274,9 +289,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  min_cluster_share: float = 0.0, max_em_frames: int | None = 10_000,
                  visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6,
                  structure_floor: float | None = None, structure_measure: str = "silhouette",
-                 visual_selection: str = "all", audio_keys: Sequence[str] = ("audio",)):
+                 visual_selection: str = "all", audio_keys: Sequence[str] = ("audio",),
+                 audio_fallback_keys: Sequence[str] | None = None, min_audio_agreement: float = 50.0):
         self.n_clusters = n_clusters
         self.audio_keys = audio_keys
+        self.audio_fallback_keys = audio_fallback_keys
+        self.min_audio_agreement = min_audio_agreement
         self.visual_selection = visual_selection
         self.deciders = deciders
         self.min_structure_ratio = min_structure_ratio
@@ -304,9 +322,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     @property
     def feature_keys(self) -> tuple[str, ...]:
         """What ``fit`` reads from X (the pseudo-label callback skips a baseline whose keys are missing): the audio
-        side's keys, then the visual side's."""
-        for name, keys, example in (("audio_keys", self.audio_keys, "['audio'] or ['mfcc']"),
-                                    ("visual_keys", self.visual_keys, "['visual'] or ['visual', 'image_stats']")):
+        side's keys, then the visual side's, then the fallback audio side's."""
+        sides = [("audio_keys", self.audio_keys, "['audio'] or ['mfcc']"),
+                 ("visual_keys", self.visual_keys, "['visual'] or ['visual', 'image_stats']")]
+        if self.audio_fallback_keys is not None:
+            sides.append(("audio_fallback_keys", self.audio_fallback_keys, "['mfcc'], or None"))
+        for name, keys, example in sides:
             if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys \
                     or not all(isinstance(k, str) for k in keys) or len(set(keys)) != len(keys):
                 raise ValueError(f"{name} must be a non-empty list of distinct feature keys (e.g. {example}), "
@@ -315,13 +336,35 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if shared:
             raise ValueError(f"audio_keys and visual_keys share {shared}: a feature is on one side of eq. 3, got "
                              f"audio_keys={list(self.audio_keys)!r}, visual_keys={list(self.visual_keys)!r}")
-        return (*self.audio_keys, *self.visual_keys)
+        fallback = tuple(self.audio_fallback_keys or ())
+        if set(fallback) & set(self.visual_keys):
+            raise ValueError(f"audio_fallback_keys and visual_keys share {sorted(set(fallback) & set(self.visual_keys))}"
+                             f": a feature is on one side of eq. 3, got audio_fallback_keys={list(fallback)!r}, "
+                             f"visual_keys={list(self.visual_keys)!r}")
+        if fallback and list(fallback) == list(self.audio_keys):
+            raise ValueError(f"audio_fallback_keys={list(fallback)!r} is the audio side itself (audio_keys): give "
+                             "another side, or None")
+        return (*self.audio_keys, *self.visual_keys, *(k for k in fallback if k not in self.audio_keys))
 
     def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
         """The audio side's frames (:meth:`_side`) and the visual keys' frames, one array per key (the candidate
         visual sides join them)."""
-        arrays = _features(X, self.feature_keys)
-        return self._side(arrays[:len(self.audio_keys)]), arrays[len(self.audio_keys):]
+        keys = self.feature_keys
+        arrays = dict(zip(keys, _features(X, keys)))
+        return (self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys])
+
+    def _audio_side(self, X: Mapping[str, np.ndarray], za: np.ndarray,
+                    blocks: list[slice]) -> tuple[np.ndarray, tuple[str, ...], float]:
+        """The audio side every audio step reads, its keys and the agreement that chose it: ``audio_keys``'s, or
+        the fallback's where the two sides' K-means disagree (``audio_fallback_keys``; NaN without one)."""
+        if self.audio_fallback_keys is None:
+            return za, tuple(self.audio_keys), float("nan")
+        fallback = self._side(_features(X, self.audio_fallback_keys))
+        # at lag 0: both sides describe the same window of each frame
+        agreement = float(agreement_curve(za, fallback, [0], self._working_clusters(), self.random_state, blocks)[0])
+        if agreement >= self.min_audio_agreement:
+            return za, tuple(self.audio_keys), agreement
+        return fallback, tuple(self.audio_fallback_keys), agreement
 
     def _side(self, descriptors: Sequence[np.ndarray]) -> np.ndarray:
         """One side of eq. 3 as every step reads it: its descriptors joined (:func:`joined`), z-scored with
@@ -364,6 +407,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"lag_frames must be a non-negative int or 'auto', got {self.lag_frames!r}")
         if self.visual_selection not in VISUAL_SELECTIONS:
             raise ValueError(f"visual_selection must be one of {VISUAL_SELECTIONS}, got {self.visual_selection!r}")
+        if not is_finite_number(self.min_audio_agreement) or not 0.0 <= self.min_audio_agreement <= 100.0:
+            raise ValueError(f"min_audio_agreement must be in [0, 100] (NMI x100), got {self.min_audio_agreement!r}")
 
     def _components(self) -> int | str:
         if self.n_sequence_components is not None:
@@ -381,6 +426,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
+        za, self.audio_keys_, self.audio_agreement_ = self._audio_side(X, za, blocks)
+        self.audio_fallback_ = self.audio_keys_ != tuple(self.audio_keys)
         sides = self._visual_sides(za, visual, blocks)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
@@ -442,7 +489,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         "agreement"``), the fullest first, each with its lag estimate and its agreement with the audio."""
         self._validate()
         za, visual = self._sides(X)
-        return self._visual_sides(za, visual, recording_blocks(recording_ids, len(za)))
+        blocks = recording_blocks(recording_ids, len(za))
+        return self._visual_sides(self._audio_side(X, za, blocks)[0], visual, blocks)
 
     def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice]) -> list[VisualSide]:
         first, *further = self.visual_keys
