@@ -161,11 +161,13 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
             chosen = (f", visual side {'+'.join(fitted.visual_keys_)} (agreement "
                       + ", ".join(f"{k} {v:.1f}" for k, v in fitted.visual_agreement_.items()) + ")"
                       if params.get("visual_selection") == "agreement" else "")
+            audio = (f", audio side {'+'.join(fitted.audio_keys_)} (agreement {fitted.audio_agreement_:.1f})"
+                     if params.get("audio_fallback_keys") else "")
             largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
             row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, largest {largest:.2f}, "
                        f"visual {fitted.visual_share_:.2f}"
                        f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided}"
-                       f"{chosen})")
+                       f"{chosen}{audio})")
         print(f"{dm.scene.name} seed {cfg.seed}: " + "; ".join(f"{n} {v}" for n, v in zip(candidates, row)),
               flush=True)
     print("\n| variant | mean NMI | min | runs |\n|---|---|---|---|")

@@ -7,9 +7,9 @@
 silhouette. A silhouette measures how separable some K groups are, not whether they are terrain (docs/RESULTS.md,
 "The gate's measure"). This compares it with the agreement of K-means fits from different starts
 (terrain.clustering.structure, ``measure="agreement"``) on finished runs: for every run and modality, on the frames
-the gate measures (the run's audio side, z_audio unless its ``audio_keys`` say otherwise, shifted by the run's
-camera-wheel lag; the run's visual descriptors; several keys each standardised and joined), both measures, and the
-NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against the terrain the modality senses (the
+the gate measures (the run's audio side, z_audio unless its ``audio_keys`` say otherwise or its fit fell back to
+``audio_fallback_keys`` (``cluster/audio_fallback``), shifted by the run's camera-wheel lag; the run's visual
+descriptors; several keys each standardised and joined), both measures, and the NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against the terrain the modality senses (the
 audio side unshifted against the floor under the wheel on a synthetic scene, else
 the camera's labels; the visual frames against the camera's labels). Then, over all runs, each measure's rank
 correlation with that NMI, and on how many runs each measure orders the two modalities as their NMI does. Labels
@@ -99,6 +99,8 @@ def main(roots: list[str]) -> None:
         lag = cluster.get("lag_frames")
         features = run.train_features()
         audio_keys = estimator.get("audio_keys", ["audio"])
+        if cluster.get("audio_fallback"):  # the run's fit replaced its audio side (audio_fallback_keys)
+            audio_keys = estimator.get("audio_fallback_keys")
         measured = gate_frames(features, estimator.get("visual_keys", ["visual"]),
                                int(lag) if lag is not None and np.isfinite(lag) else 0, audio_keys)
         # the audio against the floor it was recorded on (unshifted)
