@@ -46,6 +46,9 @@ def simulate(n_frames: int, n_classes: int = 4, dim: int = 16, seed: int = 0) ->
     # the frames' colour and texture statistics (12 per frame), which ours_plus reads beside z_visual
     out["image_stats"] = (rng.standard_normal((n_classes, 12))[labels]
                           + rng.standard_normal((n_frames, 12))).astype(np.float32)
+    # the standardised MFCCs (26 per frame) that z_audio compresses, which ours_plus checks z_audio against
+    mfcc = out["audio"] @ rng.standard_normal((dim, 26)) + 0.3 * rng.standard_normal((n_frames, 26))
+    out["mfcc"] = ((mfcc - mfcc.mean(0)) / mfcc.std(0)).astype(np.float32)
     return out
 
 
@@ -64,6 +67,8 @@ def child(method: str, n_frames: int) -> None:
         start = time.perf_counter()
         result = cluster(X, clusterer, baselines, None, 4, n_jobs=-1)  # the pipeline's default (threads: null)
         seconds = time.perf_counter() - start
+        if result.skipped_baselines:  # a baseline whose features are missing would leave the timing short
+            raise SystemExit(f"baselines skipped for want of features: {result.skipped_baselines}")
         model = type("Stage", (), {"n_sequences_": result.metrics.get("n_sequences", 0),
                                    "n_clusters_": result.n_clusters})
     else:

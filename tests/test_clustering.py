@@ -177,6 +177,10 @@ def test_auto_cluster_count_is_discovered():
     (FeatureSwitchingClustering(min_audio_agreement=150), r"min_audio_agreement must be in \[0, 100\] \(NMI x100\), "
                                                           "got 150"),
     (FeatureSwitchingClustering(min_audio_agreement=True), r"min_audio_agreement must be in \[0, 100\].*got True"),
+    (FeatureSwitchingClustering(min_audio_agreement=float("nan")), r"min_audio_agreement must be in \[0, 100\].*got nan"),
+    # the same side in another order is still the side itself
+    (FeatureSwitchingClustering(audio_keys=["mfcc", "audio"], audio_fallback_keys=["audio", "mfcc"]),
+     r"audio_fallback_keys=\['audio', 'mfcc'\] is the audio side itself .*audio_fallback_keys: null"),
     (FrameClustering("dbscan"), "method must be one of"),
     (FrameClustering("em", ["lidar"]), r"feature_keys must be a non-empty subset of \('audio', 'visual'\)"),
 ])

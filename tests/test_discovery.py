@@ -668,9 +668,9 @@ def test_the_mfccs_replace_a_z_audio_that_lost_their_groups():
     """audio_fallback_keys=["mfcc"]: a z_audio whose K-means groups are its input's keeps its place (the fit is
     the default one), a z_audio that follows the speed instead gives way to the MFCCs in every audio step (the fit
     is audio_keys=["mfcc"]'s, and finds the terrain the lost z_audio cannot); in a consensus the first member
-    chooses and every member reads the chosen side; a run logs the agreement and the choice. Catches a fallback
-    that never fires, one that fires on a good z_audio, a choice made per member, and a metric that says the
-    wrong side."""
+    chooses and every member reads the chosen side, as do the candidate visual sides; a run logs the agreement and
+    the choice. Catches a fallback that never fires, one that fires on a good z_audio, a choice made per member,
+    a visual selection measured against the replaced side, and a metric that says the wrong side."""
     from terrain.clustering import ConsensusClustering
 
     truth, zv, mfcc, kept, lost = _audio_that_follows_the_speed()
@@ -693,6 +693,17 @@ def test_the_mfccs_replace_a_z_audio_that_lost_their_groups():
     assert consensus.audio_fallback_ and consensus.audio_keys_ == ("mfcc",)
     assert {m.audio_keys_ for m in consensus.members_} == {("mfcc",)}
     assert consensus.audio_agreement_ == consensus.members_[0].audio_agreement_
+    # the others apply the first member's choice: they neither measure nor fall back themselves
+    assert all(m.get_params()["audio_fallback_keys"] is None and np.isnan(m.audio_agreement_)
+               for m in consensus.members_[1:])
+    # the candidate visual sides (bench/visual_descriptors) are measured against the side the fit reads
+    chooser = dict(kw, lag_frames="auto", max_lag_frames=20, visual_selection="agreement",
+                   visual_keys=["visual", "image_stats"])
+    X_stats = {**X, "image_stats": zv[:, :1] + np.random.default_rng(2).normal(0, 1.0, (len(truth), 1))}
+    sides = FeatureSwitchingClustering(3, **chooser, **fallback).visual_sides(X_stats)
+    expected = FeatureSwitchingClustering(3, audio_keys=["mfcc"], **chooser).visual_sides(X_stats)
+    assert [(s.keys, s.lag.frames, s.agreement) for s in sides] == [(s.keys, s.lag.frames, s.agreement)
+                                                                    for s in expected]
     metrics = cluster(X, FeatureSwitchingClustering(None, **kw, **fallback), {}, truth, 3).metrics
     assert metrics["audio_fallback"] == 1.0 and metrics["audio_agreement"] == pytest.approx(swapped.audio_agreement_)
     assert "audio_agreement" not in cluster(X, FeatureSwitchingClustering(None, **kw), {}, truth, 3).metrics

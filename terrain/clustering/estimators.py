@@ -223,8 +223,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     audio_fallback_keys : sequence of str or None
         None (the paper), or (not in the paper) the keys of a fallback audio side, e.g. ``["mfcc"]``: where the
         K-means clustering of the ``audio_keys`` side agrees with that of the fallback side (NMI x100, same
-        frames, K = ``n_clusters``) below ``min_audio_agreement``, the fallback side replaces it in every audio
-        step. The idea: z_audio is a compression of the MFCCs, so its groups are theirs; a draw of the audio VAE
+        frames, K = ``n_clusters``, with "auto" half of ``max_clusters``) below ``min_audio_agreement``, the
+        fallback side replaces it in every audio step. The idea: z_audio is a compression of the MFCCs, so its groups are theirs; a draw of the audio VAE
         that groups the frames otherwise (one split a drive by the platform's speed, agreement 1.1) has lost
         what its input holds. Resolved in ``audio_keys_``.
     min_audio_agreement : float
@@ -341,9 +341,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"audio_fallback_keys and visual_keys share {sorted(set(fallback) & set(self.visual_keys))}"
                              f": a feature is on one side of eq. 3, got audio_fallback_keys={list(fallback)!r}, "
                              f"visual_keys={list(self.visual_keys)!r}")
-        if fallback and list(fallback) == list(self.audio_keys):
-            raise ValueError(f"audio_fallback_keys={list(fallback)!r} is the audio side itself (audio_keys): give "
-                             "another side, or None")
+        if fallback and set(fallback) == set(self.audio_keys):
+            raise ValueError(f"audio_fallback_keys={list(fallback)!r} is the audio side itself (audio_keys="
+                             f"{list(self.audio_keys)!r}): give another side, or None (in a config: "
+                             "audio_fallback_keys: null)")
         return (*self.audio_keys, *self.visual_keys, *(k for k in fallback if k not in self.audio_keys))
 
     def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -354,17 +355,18 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         return (self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys])
 
     def _audio_side(self, X: Mapping[str, np.ndarray], za: np.ndarray,
-                    blocks: list[slice]) -> tuple[np.ndarray, tuple[str, ...], float]:
-        """The audio side every audio step reads, its keys and the agreement that chose it: ``audio_keys``'s, or
-        the fallback's where the two sides' K-means disagree (``audio_fallback_keys``; NaN without one)."""
+                    blocks: list[slice]) -> tuple[np.ndarray, tuple[str, ...], float, bool]:
+        """The audio side every audio step reads, its keys, the agreement that chose it (NaN without
+        ``audio_fallback_keys``) and whether the fallback replaced ``audio_keys``'s side (the two sides' K-means
+        agree under ``min_audio_agreement``)."""
         if self.audio_fallback_keys is None:
-            return za, tuple(self.audio_keys), float("nan")
+            return za, tuple(self.audio_keys), float("nan"), False
         fallback = self._side(_features(X, self.audio_fallback_keys))
         # at lag 0: both sides describe the same window of each frame
         agreement = float(agreement_curve(za, fallback, [0], self._working_clusters(), self.random_state, blocks)[0])
         if agreement >= self.min_audio_agreement:
-            return za, tuple(self.audio_keys), agreement
-        return fallback, tuple(self.audio_fallback_keys), agreement
+            return za, tuple(self.audio_keys), agreement, False
+        return fallback, tuple(self.audio_fallback_keys), agreement, True
 
     def _side(self, descriptors: Sequence[np.ndarray]) -> np.ndarray:
         """One side of eq. 3 as every step reads it: its descriptors joined (:func:`joined`), z-scored with
@@ -426,8 +428,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
-        za, self.audio_keys_, self.audio_agreement_ = self._audio_side(X, za, blocks)
-        self.audio_fallback_ = self.audio_keys_ != tuple(self.audio_keys)
+        za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_ = self._audio_side(X, za, blocks)
         sides = self._visual_sides(za, visual, blocks)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
