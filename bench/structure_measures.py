@@ -9,9 +9,9 @@ silhouette. A silhouette measures how separable some K groups are, not whether t
 (terrain.clustering.structure, ``measure="agreement"``) on finished runs: for every run and modality, on the frames
 the gate measures (the run's audio side, z_audio unless its ``audio_keys`` say otherwise or its fit fell back to
 ``audio_fallback_keys`` (``cluster/audio_fallback``), shifted by the run's camera-wheel lag; the run's visual
-descriptors; several keys each standardised and joined), both measures, and the NMI of K-means (the ``*_kmeans`` baselines' method, on these frames) against the terrain the modality senses (the
-audio side unshifted against the floor under the wheel on a synthetic scene, else
-the camera's labels; the visual frames against the camera's labels). Then, over all runs, each measure's rank
+descriptors; several keys each standardised and joined), both measures, and the NMI of K-means (the
+``*_kmeans`` baselines' method, on these frames) against the terrain the modality senses (the audio side
+unshifted against the floor under the wheel on a synthetic scene, else the camera's labels; the visual frames against the camera's labels). Then, over all runs, each measure's rank
 correlation with that NMI, and on how many runs each measure orders the two modalities as their NMI does. Labels
 score only.
 """

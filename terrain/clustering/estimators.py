@@ -224,9 +224,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         None (the paper), or (not in the paper) the keys of a fallback audio side, e.g. ``["mfcc"]``: where the
         K-means clustering of the ``audio_keys`` side agrees with that of the fallback side (NMI x100, same
         frames, K = ``n_clusters``, with "auto" half of ``max_clusters``) below ``min_audio_agreement``, the
-        fallback side replaces it in every audio step. The idea: z_audio is a compression of the MFCCs, so its groups are theirs; a draw of the audio VAE
-        that groups the frames otherwise (one split a drive by the platform's speed, agreement 1.1) has lost
-        what its input holds. Resolved in ``audio_keys_``.
+        fallback side replaces it in every audio step. The idea: z_audio is a compression of the MFCCs, so its
+        groups are theirs; a draw of the audio VAE that groups the frames otherwise (one split a drive by the
+        platform's speed, agreement 1.1) has lost what its input holds. Resolved in ``audio_keys_``.
     min_audio_agreement : float
         In [0, 100]: the threshold of ``audio_fallback_keys``.
     visual_selection : {"all", "agreement"}
@@ -338,8 +338,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              f"audio_keys={list(self.audio_keys)!r}, visual_keys={list(self.visual_keys)!r}")
         fallback = tuple(self.audio_fallback_keys or ())
         if set(fallback) & set(self.visual_keys):
-            raise ValueError(f"audio_fallback_keys and visual_keys share {sorted(set(fallback) & set(self.visual_keys))}"
-                             f": a feature is on one side of eq. 3, got audio_fallback_keys={list(fallback)!r}, "
+            raise ValueError(f"audio_fallback_keys and visual_keys share "
+                             f"{sorted(set(fallback) & set(self.visual_keys))}: a feature is on one side of eq. 3, "
+                             f"got audio_fallback_keys={list(fallback)!r}, "
                              f"visual_keys={list(self.visual_keys)!r}")
         if fallback and set(fallback) == set(self.audio_keys):
             raise ValueError(f"audio_fallback_keys={list(fallback)!r} is the audio side itself (audio_keys="
@@ -347,21 +348,22 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                              "audio_fallback_keys: null)")
         return (*self.audio_keys, *self.visual_keys, *(k for k in fallback if k not in self.audio_keys))
 
-    def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The audio side's frames (:meth:`_side`) and the visual keys' frames, one array per key (the candidate
-        visual sides join them)."""
+    def _sides(self, X: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list[np.ndarray], np.ndarray | None]:
+        """The audio side's frames (:meth:`_side`), the visual keys' frames, one array per key (the candidate
+        visual sides join them), and the fallback audio side's frames (None without ``audio_fallback_keys``)."""
         keys = self.feature_keys
         arrays = dict(zip(keys, _features(X, keys)))
-        return (self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys])
+        fallback = (None if self.audio_fallback_keys is None
+                    else self._side([arrays[k] for k in self.audio_fallback_keys]))
+        return self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys], fallback
 
-    def _audio_side(self, X: Mapping[str, np.ndarray], za: np.ndarray,
+    def _audio_side(self, za: np.ndarray, fallback: np.ndarray | None,
                     blocks: list[slice]) -> tuple[np.ndarray, tuple[str, ...], float, bool]:
         """The audio side every audio step reads, its keys, the agreement that chose it (NaN without
         ``audio_fallback_keys``) and whether the fallback replaced ``audio_keys``'s side (the two sides' K-means
         agree under ``min_audio_agreement``)."""
-        if self.audio_fallback_keys is None:
+        if fallback is None:
             return za, tuple(self.audio_keys), float("nan"), False
-        fallback = self._side(_features(X, self.audio_fallback_keys))
         # at lag 0: both sides describe the same window of each frame
         agreement = float(agreement_curve(za, fallback, [0], self._working_clusters(), self.random_state, blocks)[0])
         if agreement >= self.min_audio_agreement:
@@ -423,12 +425,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         """``recording_ids`` (n_frames,): the drive of each frame, when a split holds several; sequences and the
         lag shift then stay within each drive."""
         self._validate()
-        za, visual = self._sides(X)
+        za, visual, fallback = self._sides(X)
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
-        za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_ = self._audio_side(X, za, blocks)
+        za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_ = self._audio_side(za, fallback, blocks)
         sides = self._visual_sides(za, visual, blocks)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
@@ -489,9 +491,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         """The candidate visual sides of eq. 3 that ``fit`` chooses from (one unless ``visual_selection=
         "agreement"``), the fullest first, each with its lag estimate and its agreement with the audio."""
         self._validate()
-        za, visual = self._sides(X)
+        za, visual, fallback = self._sides(X)
         blocks = recording_blocks(recording_ids, len(za))
-        return self._visual_sides(self._audio_side(X, za, blocks)[0], visual, blocks)
+        return self._visual_sides(self._audio_side(za, fallback, blocks)[0], visual, blocks)
 
     def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice]) -> list[VisualSide]:
         first, *further = self.visual_keys
