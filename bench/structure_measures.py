@@ -24,7 +24,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from terrain.clustering import FeatureSwitchingClustering, FrameClustering, nmi, shift_earlier
-from terrain.clustering.estimators import joined
+from terrain.clustering.estimators import eq3_side
 from terrain.clustering.structure import cluster_structure, deciders_by_structure
 from terrain.synthetic import split_route
 
@@ -35,11 +35,11 @@ MODALITIES = ("audio", "visual")
 
 
 def gate_frames(features: dict[str, np.ndarray], visual_keys=("visual",), lag_frames: int = 0,
-                audio_keys=("audio",)) -> dict[str, np.ndarray]:
+                audio_keys=("audio",), scale: str = "none") -> dict[str, np.ndarray]:
     """What the gate measures: the ``audio_keys`` side shifted ``lag_frames`` earlier, and the ``visual_keys``
-    side, each joined as FeatureSwitchingClustering joins them (one key as it is, several each standardised)."""
-    return {"audio": shift_earlier(joined([features[k] for k in audio_keys]), lag_frames),
-            "visual": joined([features[k] for k in visual_keys])}
+    side, each built as FeatureSwitchingClustering with this ``scale`` builds it (:func:`eq3_side`)."""
+    return {"audio": shift_earlier(eq3_side([features[k] for k in audio_keys], scale), lag_frames),
+            "visual": eq3_side([features[k] for k in visual_keys], scale)}
 
 
 def run_scores(measured: dict[str, np.ndarray], scored: dict[str, np.ndarray], terrain: dict[str, np.ndarray],
@@ -101,10 +101,11 @@ def main(roots: list[str]) -> None:
         audio_keys = estimator.get("audio_keys", ["audio"])
         if cluster.get("audio_fallback"):  # the run's fit replaced its audio side (audio_fallback_keys)
             audio_keys = estimator.get("audio_fallback_keys")
+        scale = estimator.get("scale", FeatureSwitchingClustering().scale)
         measured = gate_frames(features, estimator.get("visual_keys", ["visual"]),
-                               int(lag) if lag is not None and np.isfinite(lag) else 0, audio_keys)
+                               int(lag) if lag is not None and np.isfinite(lag) else 0, audio_keys, scale)
         # the audio against the floor it was recorded on (unshifted)
-        scored = {**measured, "audio": joined([features[k] for k in audio_keys])}
+        scored = {**measured, "audio": eq3_side([features[k] for k in audio_keys], scale)}
         row = run_scores(measured, scored, {"audio": heard, "visual": labels}, dm.num_classes, seed)
         rows.append(row)
         gate = gate_of(cluster.get("structure_audio"), cluster.get("structure_visual"), run.cfg.clustering)

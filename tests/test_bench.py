@@ -158,6 +158,14 @@ def test_structure_measures_score_each_modality_against_the_terrain_it_senses():
     np.testing.assert_array_equal(structure_measures.gate_frames(features)["visual"], frames["visual"])
     both = structure_measures.gate_frames({**features, "mfcc": frames["visual"]}, audio_keys=["audio", "mfcc"])
     assert both["audio"].shape == (600, 5) and abs((both["audio"] ** 2).sum(1).mean() - 2) < 1e-6  # as the fit joins
+    # with scale="zscore" the fit z-scores each side after joining: the gate's frames are the fit's (a join alone
+    # measured other frames than the gate did)
+    scaled = structure_measures.gate_frames(features, ["visual", "image_stats"], audio_keys=["audio"], scale="zscore")
+    from terrain.clustering import FeatureSwitchingClustering
+
+    fit_audio = FeatureSwitchingClustering(scale="zscore", visual_keys=["visual", "image_stats"])._sides(features)[0]
+    np.testing.assert_array_equal(scaled["audio"], fit_audio)
+    assert abs((scaled["visual"] ** 2).sum(1).mean() - 1) < 1e-6  # joined: 2 (above); z-scored again: 1
     auto = {"deciders": "auto", "min_structure_ratio": 0.6, "structure_floor": 0.25}
     consensus = OmegaConf.create({"estimator": auto})
     assert structure_measures.gate_of(0.6, 0.2, consensus) == "audio"

@@ -193,10 +193,11 @@ def test_a_run_logs_the_visual_choice_and_each_candidates_agreement():
     with pytest.raises(ValueError, match=r"lags must be whole numbers of frames, got \[2.5\]"):
         agreement_curve(feats["audio"], feats["visual"], [2.5], 3)
     with pytest.raises(ValueError, match=r"lag_frames=300 with visual_selection='agreement' must be under half the "
-                                         r"shortest recording \(480 frames\)"):
+                                         r"longest recording \(480 frames\)"):
         FeatureSwitchingClustering(3, lag_frames=300, visual_selection="agreement",
                                    visual_keys=["visual", "image_stats"]).fit(feats)
-    with pytest.raises(ValueError, match=r"every lag must be in \[0, n_frames / 2\) = \[0, 240\).*got 0\.\.240"):
+    with pytest.raises(ValueError, match=r"every lag must be in \[0, n_frames / 2\) = \[0, 240\) \(longest "
+                                         r"recording\), got 0\.\.240"):
         agreement_curve(feats["audio"], feats["visual"], range(241), 3)
 
 
@@ -215,7 +216,7 @@ def test_the_applied_lag_and_its_warning_are_the_chosen_sides(monkeypatch, full,
     import terrain.clustering.estimators as estimators
     from terrain.clustering.lag import LagEstimate
 
-    def stand_in(audio, visual, max_lag, n_clusters, random_state=0, blocks=None, warn=True):
+    def stand_in(audio, visual, max_lag, n_clusters, random_state=0, blocks=None, warn=True, audio_labels=None):
         frames, agreement, refused = full if visual.shape[1] == 6 else alone
         curve = np.zeros(max_lag + 1)
         curve[frames] = agreement
@@ -704,6 +705,8 @@ def test_the_mfccs_replace_a_z_audio_that_lost_their_groups():
     expected = FeatureSwitchingClustering(3, audio_keys=["mfcc"], **chooser).visual_sides(X_stats)
     assert [(s.keys, s.lag.frames, s.agreement) for s in sides] == [(s.keys, s.lag.frames, s.agreement)
                                                                     for s in expected]
+    # the fallback side's K-means labels, fitted for the agreement, are the ones its lag curves reuse
+    assert all(np.array_equal(s.lag.curve, e.lag.curve) for s, e in zip(sides, expected))
     metrics = cluster(X, FeatureSwitchingClustering(None, **kw, **fallback), {}, truth, 3).metrics
     assert metrics["audio_fallback"] == 1.0 and metrics["audio_agreement"] == pytest.approx(swapped.audio_agreement_)
     assert "audio_agreement" not in cluster(X, FeatureSwitchingClustering(None, **kw), {}, truth, 3).metrics

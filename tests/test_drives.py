@@ -10,6 +10,7 @@ import pytest
 
 from helpers import make_cfg, read_csv
 from terrain.clustering import FeatureSwitchingClustering
+from terrain.clustering.sequences import recording_blocks
 from terrain.datamodules.features import FeatureConfig, FrameStack, load_split_features
 from terrain.datamodules.scene import SceneFormatError, read_scene_info, split_recordings, write_scene_info, write_split
 
@@ -168,8 +169,8 @@ def test_predict_takes_the_fps_of_a_drives_scene():
 
 
 def test_the_lag_estimate_pairs_frames_within_each_drive():
-    """Two drives whose audio leads the picture by 4 frames: found with frames paired within each drive; the
-    largest lag tried is bounded by the shortest drive (the joined length would pair frames across drives)."""
+    """Two drives whose audio leads the picture by 4 frames: found with frames paired within each drive (the
+    joined length would pair frames across drives). The largest lag tried is bounded by the longest drive."""
     from terrain.clustering.lag import estimate_lag
 
     rng = np.random.default_rng(0)
@@ -181,8 +182,49 @@ def test_the_lag_estimate_pairs_frames_within_each_drive():
         blocks.append(slice(start, start + n))
     lag = estimate_lag(np.concatenate(audio), np.concatenate(visual), 10, 3, 0, blocks)
     assert lag.frames == 4
-    with pytest.raises(ValueError, match=r"shortest recording"):
-        estimate_lag(np.concatenate(audio), np.concatenate(visual), 90, 3, 0, blocks)
+    with pytest.raises(ValueError, match=r"max_lag must be in \[0, n_frames / 2\) = \[0, 100\) \(longest "
+                                         r"recording\), got 100"):
+        estimate_lag(np.concatenate(audio), np.concatenate(visual), 100, 3, 0, blocks)
+
+
+def _drives_with_a_lead(lengths, lead, seed=0):
+    """Latents of drives whose camera leads the wheel by ``lead`` frames (terrain stretches of 60 frames)."""
+    rng = np.random.default_rng(seed)
+    audio, visual, ids = [], [], []
+    for drive, n in enumerate(lengths):
+        terrain = np.repeat(rng.permutation(np.resize(np.arange(3), n // 60 + 2)), 60)[:n + lead]
+        visual.append(np.eye(3)[terrain[lead:]] + 0.3 * rng.standard_normal((n, 3)))
+        audio.append(np.eye(3)[terrain[:n]] + 0.3 * rng.standard_normal((n, 3)))
+        ids.append(np.full(n, drive))
+    return {"audio": np.concatenate(audio), "visual": np.concatenate(visual)}, np.concatenate(ids)
+
+
+def test_a_short_drive_neither_bounds_nor_joins_the_lag_estimate():
+    """A 600-frame drive and a 30-frame one, the camera 25 frames ahead: the short drive cannot pair frames 25
+    apart, so it is left out of the estimate and the lead is found on the long one (bounding the search by the
+    shortest drive, as before, stopped it at 14 frames: refused at the bound, no lag applied to either drive).
+    The shift is applied to both drives."""
+    from terrain.clustering.lag import estimate_lag, paired_blocks
+
+    X, ids = _drives_with_a_lead((600, 30), lead=25)
+    blocks = recording_blocks(ids, len(ids))
+    assert paired_blocks(blocks, 40) == [slice(0, 600)] and paired_blocks(blocks, 0) == blocks
+    assert abs(estimate_lag(X["audio"], X["visual"], 40, 3, 0, blocks).frames - 25) <= 1
+    model = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=40)
+    model.fit(X, recording_ids=ids)
+    assert abs(model.lag_frames_ - 25) <= 1 and not model.lag_at_search_bound_
+
+
+def test_a_one_frame_drive_is_clustered_with_the_audio_fallback():
+    """A drive of a single frame (a split's last frame, say) pairs only with itself: the fallback's agreement at
+    lag 0 and a lag search bounded by the longest drive both take it (the shortest drive's bound was "[0, 0)", a
+    ValueError whatever the lag)."""
+    X, ids = _drives_with_a_lead((300, 1), lead=0)
+    X["mfcc"] = X["audio"] + 0.1
+    model = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=40,
+                                       audio_fallback_keys=["mfcc"])
+    model.fit(X, recording_ids=ids)
+    assert model.audio_agreement_ > 90 and not model.audio_fallback_ and len(model.labels_) == 301
 
 
 def test_flicker_merging_stays_within_each_drive():

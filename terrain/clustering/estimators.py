@@ -25,7 +25,8 @@ from terrain.clustering._validation import as_features, check_positive_int_or_no
 from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
-from terrain.clustering.lag import LagEstimate, agreement_curve, estimate_lag, shift_earlier, warn_at_search_bound
+from terrain.clustering.lag import (LagEstimate, agreement_curve, estimate_lag, kmeans_labels, longest_lag,
+                                    shift_earlier, warn_at_search_bound)
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
@@ -66,6 +67,13 @@ def joined(arrays: Sequence[np.ndarray]) -> np.ndarray:
     squared norm) and concatenated, so that each weighs alike in the side's distances (``scale="zscore"``
     standardises the joined columns again, where each then weighs by its number of columns)."""
     return arrays[0] if len(arrays) == 1 else np.hstack([standardise(a) for a in arrays])
+
+
+def eq3_side(descriptors: Sequence[np.ndarray], scale: str) -> np.ndarray:
+    """One side of eq. 3 as every step of FeatureSwitchingClustering with this ``scale`` reads it: its
+    descriptors :func:`joined`, z-scored with ``scale="zscore"``."""
+    side = joined(descriptors)
+    return standardise(side) if scale == "zscore" else side
 
 
 class _SequenceDistance:
@@ -357,24 +365,24 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                     else self._side([arrays[k] for k in self.audio_fallback_keys]))
         return self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys], fallback
 
-    def _audio_side(self, za: np.ndarray, fallback: np.ndarray | None,
-                    blocks: list[slice]) -> tuple[np.ndarray, tuple[str, ...], float, bool]:
+    def _audio_side(self, za: np.ndarray, fallback: np.ndarray | None, blocks: list[slice]
+                    ) -> tuple[np.ndarray, tuple[str, ...], float, bool, np.ndarray | None]:
         """The audio side every audio step reads, its keys, the agreement that chose it (NaN without
-        ``audio_fallback_keys``) and whether the fallback replaced ``audio_keys``'s side (the two sides' K-means
-        agree under ``min_audio_agreement``)."""
+        ``audio_fallback_keys``), whether the fallback replaced ``audio_keys``'s side (the two sides' K-means
+        agree under ``min_audio_agreement``) and that side's K-means labels (None where none was fitted; the
+        lag estimate reuses them)."""
         if fallback is None:
-            return za, tuple(self.audio_keys), float("nan"), False
+            return za, tuple(self.audio_keys), float("nan"), False, None
+        k = self._working_clusters()
+        labels = kmeans_labels(za, k, self.random_state), kmeans_labels(fallback, k, self.random_state)
         # at lag 0: both sides describe the same window of each frame
-        agreement = float(agreement_curve(za, fallback, [0], self._working_clusters(), self.random_state, blocks)[0])
+        agreement = float(agreement_curve(za, fallback, [0], k, self.random_state, blocks, labels[0])[0])
         if agreement >= self.min_audio_agreement:
-            return za, tuple(self.audio_keys), agreement, False
-        return fallback, tuple(self.audio_fallback_keys), agreement, True
+            return za, tuple(self.audio_keys), agreement, False, labels[0]
+        return fallback, tuple(self.audio_fallback_keys), agreement, True, labels[1]
 
     def _side(self, descriptors: Sequence[np.ndarray]) -> np.ndarray:
-        """One side of eq. 3 as every step reads it: its descriptors joined (:func:`joined`), z-scored with
-        ``scale="zscore"``."""
-        side = joined(descriptors)
-        return standardise(side) if self.scale == "zscore" else side
+        return eq3_side(descriptors, self.scale)
 
     def _validate(self) -> None:
         _check_n_clusters(self.n_clusters)
@@ -430,8 +438,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
-        za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_ = self._audio_side(za, fallback, blocks)
-        sides = self._visual_sides(za, visual, blocks)
+        za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_, audio_labels = self._audio_side(
+            za, fallback, blocks)
+        sides = self._visual_sides(za, visual, blocks, audio_labels)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
         self.visual_agreement_ = {"+".join(side.keys): side.agreement for side in sides} if len(sides) > 1 else {}
@@ -493,30 +502,36 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self._validate()
         za, visual, fallback = self._sides(X)
         blocks = recording_blocks(recording_ids, len(za))
-        return self._visual_sides(self._audio_side(za, fallback, blocks)[0], visual, blocks)
+        za, *_, audio_labels = self._audio_side(za, fallback, blocks)
+        return self._visual_sides(za, visual, blocks, audio_labels)
 
-    def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice]) -> list[VisualSide]:
+    def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice],
+                      audio_labels: np.ndarray | None = None) -> list[VisualSide]:
+        """``audio_labels``: za's K-means labels (:func:`kmeans_labels`), fitted here where not given."""
         first, *further = self.visual_keys
         if self.visual_selection == "all" or not further:
             candidates = [tuple(self.visual_keys)]
         else:  # every set of the first key with any of the others, the fullest first
             candidates = [(first, *c) for r in range(len(further), -1, -1) for c in itertools.combinations(further, r)]
         descriptors = dict(zip(self.visual_keys, visual))
-        shortest = min(b.stop - b.start for b in blocks)
-        if len(candidates) > 1 and self.lag_frames != "auto" and not self.lag_frames < shortest // 2:
+        if len(candidates) > 1 and self.lag_frames != "auto" and not self.lag_frames <= longest_lag(blocks):
+            longest = max(b.stop - b.start for b in blocks)
             raise ValueError(f"lag_frames={self.lag_frames} with visual_selection='agreement' must be under half the "
-                             f"shortest recording ({shortest} frames): the agreement pairs frames t and t + lag")
+                             f"longest recording ({longest} frames): the agreement pairs frames t and t + lag")
+        n_groups = self._working_clusters()
+        if audio_labels is None and (self.lag_frames == "auto" or len(candidates) > 1):
+            audio_labels = kmeans_labels(za, n_groups, self.random_state)  # once for every candidate
         sides = []
         for keys in candidates:
             frames = self._side([descriptors[k] for k in keys])
             lag = None
             if self.lag_frames == "auto":  # each side's own estimate; fit warns for the applied one only
-                lag = estimate_lag(za, frames, min(self.max_lag_frames, shortest // 2 - 1), self._working_clusters(),
-                                   self.random_state, blocks, warn=False)
+                lag = estimate_lag(za, frames, min(self.max_lag_frames, longest_lag(blocks)), n_groups,
+                                   self.random_state, blocks, warn=False, audio_labels=audio_labels)
             agreement = float("nan")
             if len(candidates) > 1:
                 agreement = float(lag.curve[lag.frames] if lag is not None else agreement_curve(
-                    za, frames, [self.lag_frames], self._working_clusters(), self.random_state, blocks)[0])
+                    za, frames, [self.lag_frames], n_groups, self.random_state, blocks, audio_labels)[0])
             sides.append(VisualSide(keys, frames, lag, agreement))
         return sides
 

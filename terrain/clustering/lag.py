@@ -30,18 +30,21 @@ class LagEstimate:
 
 
 def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters: int,
-                 random_state: int = 0, blocks: list[slice] | None = None, warn: bool = True) -> LagEstimate:
+                 random_state: int = 0, blocks: list[slice] | None = None, warn: bool = True,
+                 audio_labels: np.ndarray | None = None) -> LagEstimate:
     """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring.
 
-    ``blocks``: the frames of each recording (drive); frames are paired only within one, and ``max_lag`` must be
-    under half the shortest. ``warn=False``: an estimate at the search bound is refused without a warning (the
-    caller warns with :func:`warn_at_search_bound` where it applies that estimate).
+    ``blocks``: the frames of each recording (drive); frames are paired only within one, and only in the drives
+    longer than twice ``max_lag`` (:func:`paired_blocks`), so a short drive neither bounds the search nor is
+    paired across its end; ``max_lag`` must be under half the longest. ``warn=False``: an estimate at the search
+    bound is refused without a warning (the caller warns with :func:`warn_at_search_bound` where it applies that
+    estimate). ``audio_labels``: the audio frames' :func:`kmeans_labels`, where the caller has them already.
     """
     audio = as_features(audio, "audio")
-    n = min(b.stop - b.start for b in blocks) if blocks else len(audio)
-    if not is_int(max_lag) or not 0 <= max_lag < n // 2:
-        raise ValueError(f"max_lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got {max_lag}")
-    curve = agreement_curve(audio, visual, range(max_lag + 1), n_clusters, random_state, blocks)
+    if not is_int(max_lag):
+        raise ValueError(f"max_lag must be a whole number of frames, got {max_lag!r}")
+    _check_lags(max_lag, max_lag, blocks or [slice(0, len(audio))], "max_lag")
+    curve = agreement_curve(audio, visual, range(max_lag + 1), n_clusters, random_state, blocks, audio_labels)
     best = int(np.argmax(curve))
     if best == max_lag > 0:
         # The agreement still rises at the end of the search: the data support no shift inside it, and applying
@@ -59,25 +62,51 @@ def warn_at_search_bound(max_lag: int, stacklevel: int = 2) -> None:
                   "if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=stacklevel)
 
 
+def longest_lag(blocks: list[slice]) -> int:
+    """The largest shift that some drive of ``blocks`` can pair: under half the longest drive (0 for any drive)."""
+    return max(0, max(b.stop - b.start for b in blocks) // 2 - 1)
+
+
+def paired_blocks(blocks: list[slice], max_lag: int) -> list[slice]:
+    """The drives whose frames are paired at every shift up to ``max_lag``: those longer than twice it (each then
+    pairs at least half its frames; at shift 0 every drive). The others are left out of the estimate, not of
+    the shift applied to them."""
+    return [b for b in blocks if max_lag == 0 or max_lag < (b.stop - b.start) // 2]
+
+
+def _check_lags(low: int, high: int, blocks: list[slice], name: str) -> None:
+    if not 0 <= low <= high <= longest_lag(blocks):
+        n = max(b.stop - b.start for b in blocks)
+        got = f"{low}" if low == high else f"{low}..{high}"
+        raise ValueError(f"{name} must be in [0, n_frames / 2) = [0, {max(1, n // 2)}) (longest recording), got {got}")
+
+
+def kmeans_labels(X: np.ndarray, n_clusters: int, random_state: int = 0) -> np.ndarray:
+    """The K-means clustering the agreement between two sides compares (4 starts)."""
+    return KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(X)
+
+
 def agreement_curve(audio: np.ndarray, visual: np.ndarray, lags, n_clusters: int, random_state: int = 0,
-                    blocks: list[slice] | None = None) -> np.ndarray:
+                    blocks: list[slice] | None = None, audio_labels: np.ndarray | None = None) -> np.ndarray:
     """NMI (x100) between the K-means clustering of the audio frames t + lag and of the visual frames t, for
-    each of ``lags`` (frames are paired within each of ``blocks``; every lag under half the shortest)."""
+    each of ``lags``. Frames are paired within each of ``blocks``, in the drives longer than twice the largest
+    lag (:func:`paired_blocks`); every lag is under half the longest drive. ``audio_labels``: the audio frames'
+    :func:`kmeans_labels` with these ``n_clusters`` and ``random_state``, where the caller has them already."""
     audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
     blocks = blocks or [slice(0, len(audio))]
     lags = list(lags)
     if not all(is_int(lag) for lag in lags):
         raise ValueError(f"lags must be whole numbers of frames, got {lags}")
-    n = min(b.stop - b.start for b in blocks)
     if not lags:
         raise ValueError("lags is empty: give at least one shift")
-    if not 0 <= min(lags) <= max(lags) < n // 2:
-        raise ValueError(f"every lag must be in [0, n_frames / 2) = [0, {n // 2}) (shortest recording), got "
-                         f"{min(lags)}..{max(lags)}")
-    la = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(audio)
-    lv = KMeans(n_clusters, n_init=4, random_state=random_state).fit_predict(visual)
-    return np.array([nmi(np.concatenate([lv[b][:len(lv[b]) - lag] for b in blocks]),
-                         np.concatenate([la[b][lag:] for b in blocks])) for lag in lags])
+    _check_lags(min(lags), max(lags), blocks, "every lag")
+    if audio_labels is not None and len(audio_labels) != len(audio):
+        raise ValueError(f"audio_labels has {len(audio_labels)} entries for {len(audio)} frames")
+    la = kmeans_labels(audio, n_clusters, random_state) if audio_labels is None else np.asarray(audio_labels)
+    lv = kmeans_labels(visual, n_clusters, random_state)
+    used = paired_blocks(blocks, max(lags))
+    return np.array([nmi(np.concatenate([lv[b][:len(lv[b]) - lag] for b in used]),
+                         np.concatenate([la[b][lag:] for b in used])) for lag in lags])
 
 
 def shift_earlier(X: np.ndarray, frames: int) -> np.ndarray:
