@@ -75,6 +75,10 @@ def test_ours_end_to_end_writes_metrics(ours_run):
     assert {"features_s", "representation_s", "clustering_s", "classifier_s", "test_s", "total_s"} <= set(metrics["timings"])
     assert (run / "checkpoints" / "classifier.ckpt").is_file() and (run / "checkpoints" / "representation.ckpt").is_file()
     assert list((run / "tensorboard" / "representation").glob("events.*"))
+    # the projector shows the latents only: the image statistics and the MFCCs ride along in the features
+    # (eq. 3's visual side, the audio fallback) but are no latent space
+    projector = (run / "tensorboard" / "representation" / "projector_config.pbtxt").read_text()
+    assert set(re.findall(r'tensor_name: "latent_(\w+?):', projector)) == {"audio", "visual"}
     assert list((run / "tensorboard" / "classifier").glob("events.*"))
     assert len(rows) == metrics["n_train_frames"] == 240 and set(rows[0]) == {"frame", "pseudo_label", "audio_label", "label", "recording"}
 
