@@ -204,7 +204,7 @@ def test_a_short_drive_neither_bounds_nor_joins_the_lag_estimate():
     apart, so it is left out of the estimate and the lead is found on the long one (bounding the search by the
     shortest drive, as before, stopped it at 14 frames: refused at the bound, no lag applied to either drive).
     The shift is applied to both drives."""
-    from terrain.clustering.lag import estimate_lag, paired_blocks
+    from terrain.clustering.lag import estimate_lag, paired_blocks, shift_earlier
 
     X, ids = _drives_with_a_lead((600, 30), lead=25)
     blocks = recording_blocks(ids, len(ids))
@@ -213,6 +213,10 @@ def test_a_short_drive_neither_bounds_nor_joins_the_lag_estimate():
     model = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=40)
     model.fit(X, recording_ids=ids)
     assert abs(model.lag_frames_ - 25) <= 1 and not model.lag_at_search_bound_
+    # the estimate is applied to the short drive too: the fit is that of both drives' audio shifted beforehand
+    shifted = np.concatenate([shift_earlier(X["audio"][b], model.lag_frames_) for b in blocks])
+    unshifted = FeatureSwitchingClustering(3, scale="median").fit({**X, "audio": shifted}, recording_ids=ids)
+    np.testing.assert_array_equal(model.labels_, unshifted.labels_)
 
 
 def test_a_one_frame_drive_is_clustered_with_the_audio_fallback():

@@ -28,6 +28,7 @@ from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import (LagEstimate, agreement_curve, estimate_lag, kmeans_labels, longest_lag,
                                     shift_earlier, warn_at_search_bound)
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
+from terrain.clustering.metrics import nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 

@@ -35,7 +35,7 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
     """The shift (in frames, 0..``max_lag``) that best aligns audio with vision; see the module docstring.
 
     ``blocks``: the frames of each recording (drive); frames are paired only within one, and only in the drives
-    longer than twice ``max_lag`` (:func:`paired_blocks`), so a short drive neither bounds the search nor is
+    of which ``max_lag`` is under half (:func:`paired_blocks`), so a short drive neither bounds the search nor is
     paired across its end; ``max_lag`` must be under half the longest. ``warn=False``: an estimate at the search
     bound is refused without a warning (the caller warns with :func:`warn_at_search_bound` where it applies that
     estimate). ``audio_labels``: the audio frames' :func:`kmeans_labels`, where the caller has them already.
@@ -68,9 +68,9 @@ def longest_lag(blocks: list[slice]) -> int:
 
 
 def paired_blocks(blocks: list[slice], max_lag: int) -> list[slice]:
-    """The drives whose frames are paired at every shift up to ``max_lag``: those longer than twice it (each then
-    pairs at least half its frames; at shift 0 every drive). The others are left out of the estimate, not of
-    the shift applied to them."""
+    """The drives whose frames are paired at every shift up to ``max_lag``: those of which it is under half the
+    length, rounded down (each then pairs more than half its frames; at shift 0 every drive). The others are
+    left out of the estimate, not of the shift applied to them."""
     return [b for b in blocks if max_lag == 0 or max_lag < (b.stop - b.start) // 2]
 
 
@@ -89,8 +89,8 @@ def kmeans_labels(X: np.ndarray, n_clusters: int, random_state: int = 0) -> np.n
 def agreement_curve(audio: np.ndarray, visual: np.ndarray, lags, n_clusters: int, random_state: int = 0,
                     blocks: list[slice] | None = None, audio_labels: np.ndarray | None = None) -> np.ndarray:
     """NMI (x100) between the K-means clustering of the audio frames t + lag and of the visual frames t, for
-    each of ``lags``. Frames are paired within each of ``blocks``, in the drives longer than twice the largest
-    lag (:func:`paired_blocks`); every lag is under half the longest drive. ``audio_labels``: the audio frames'
+    each of ``lags``. Frames are paired within each of ``blocks``, in the drives of which the largest lag is
+    under half (:func:`paired_blocks`); every lag is under half the longest drive. ``audio_labels``: the audio frames'
     :func:`kmeans_labels` with these ``n_clusters`` and ``random_state``, where the caller has them already."""
     audio, visual = as_features(audio, "audio"), as_features(visual, "visual", n_rows=len(audio))
     blocks = blocks or [slice(0, len(audio))]
