@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -26,9 +27,11 @@ class FinishedRun:
 
     @property
     def label(self) -> str:
-        """``<scene> seed<N> s<training seed>`` (synthetic_scene_dir names end in seed<N>)."""
+        """``<scene> seed<N> s<training seed>`` for a synthetic scene (synthetic_scene_dir names end in seed<N>),
+        ``<scene> s<training seed>`` for a recorded one."""
         scene_seed = self.datamodule.scene.root.name.rsplit("_", 1)[-1]
-        return f"{self.datamodule.scene.name} {scene_seed} s{int(self.cfg.seed)}"
+        seed_part = f" {scene_seed}" if re.fullmatch(r"seed\d+", scene_seed) else ""
+        return f"{self.datamodule.scene.name}{seed_part} s{int(self.cfg.seed)}"
 
     def train_features(self) -> dict[str, np.ndarray]:
         """The train split encoded by the run's AudioVisualVAE (and the frames' image statistics)."""

@@ -178,6 +178,7 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
     """bench/visual_descriptors.py's candidate sides are those the run's own consensus compared (its first
     member's agreements: catches the bench building another member, e.g. another seed or lag search), and its
     contingency gives each look's share per cluster."""
+    from pathlib import Path
     from types import SimpleNamespace
 
     from omegaconf import OmegaConf
@@ -218,3 +219,20 @@ def test_select_variant_sets_member_parameters_read_as_yaml_and_refuses_a_settin
         "lag_frames": 25, "visual_keys": ["visual"], "deciders": "auto"}
     with pytest.raises(SystemExit, match="--set takes key=value, got 'lag_frames'"):
         select_variant.overrides(["lag_frames"])
+
+
+def test_a_finished_runs_label_names_the_scene_seed_of_synthetic_scenes_only():
+    """bench/ tables name each run: a synthetic scene's directory ends in seed<N>, a recorded scene's is its name
+    (which the label printed twice: "RDA RDA s0")."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from finished_runs import FinishedRun
+    from omegaconf import OmegaConf
+
+    def label(root: str, name: str) -> str:
+        dm = SimpleNamespace(scene=SimpleNamespace(root=Path(root), name=name))
+        return FinishedRun(Path("run"), {}, OmegaConf.create({"seed": 2}), dm, Path("ckpt")).label
+
+    assert label("data/synthetic/GHC_default_paper_seed3", "GHC") == "GHC seed3 s2"
+    assert label("/recordings/RDA", "RDA") == "RDA s2"
