@@ -37,9 +37,9 @@ estimator:
   audio_keys: [audio]
   # ...unless z_audio's K-means clusters agree with its own input's, the MFCCs', under 50 NMI: that draw of the
   # audio VAE has lost the groups its input holds, and the MFCCs are the audio side. Set on a reported run (one
-  # split a drive by speed, agreement 1.1; the 37 other runs measured 61.2 or more, so it fires on no
-  # development run; on the hard scenes' seeds 0-1 it fires on 3 of 14, two gain, one loses, mean -0.4;
-  # docs/RESULTS.md, "When z_audio loses its input's groups")
+  # split a drive by speed, agreement 1.1). Kept by a development rule on one run: on the hard scenes at
+  # development scene seeds 1-2 it fires on 1 of 14 (+4.6); on the reported hard scenes on 5 of 21, mean -0.55
+  # (it cannot tell which side lost the groups; docs/RESULTS.md, "The audio fallback on development scenes")
   audio_fallback_keys: [mfcc]
   min_audio_agreement: 50
   lag_frames: auto           # the camera-wheel lag, estimated once from the data (the first member) and applied by all
