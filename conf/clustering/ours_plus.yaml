@@ -38,7 +38,7 @@ estimator:
   # ...unless z_audio's K-means clusters agree with its own input's, the MFCCs', under 50 NMI: that draw of the
   # audio VAE has lost the groups its input holds, and the MFCCs are the audio side. Set on a reported run (one
   # split a drive by speed, agreement 1.1). Kept by a development rule on one run: on the hard scenes at
-  # development scene seeds 1-2 it fires on 1 of 14 (+4.6); on the reported hard scenes on 5 of 21, mean -0.55
+  # development scene seeds 1-2 it fires on 1 of 14 (+4.6); on the reported hard scenes on 5 of 21, -0.55 on their mean
   # (it cannot tell which side lost the groups; docs/RESULTS.md, "The audio fallback on development scenes")
   audio_fallback_keys: [mfcc]
   min_audio_agreement: 50
