@@ -366,7 +366,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                     else self._side([arrays[k] for k in self.audio_fallback_keys]))
         return self._side([arrays[k] for k in self.audio_keys]), [arrays[k] for k in self.visual_keys], fallback
 
-    def _audio_side(self, za: np.ndarray, fallback: np.ndarray | None, blocks: list[slice]
+    def _audio_side(self, za: np.ndarray, fallback: np.ndarray | None
                     ) -> tuple[np.ndarray, tuple[str, ...], float, bool, np.ndarray | None]:
         """The audio side every audio step reads, its keys, the agreement that chose it (NaN without
         ``audio_fallback_keys``), whether the fallback replaced ``audio_keys``'s side (the two sides' K-means
@@ -376,8 +376,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             return za, tuple(self.audio_keys), float("nan"), False, None
         k = self._working_clusters()
         labels = kmeans_labels(za, k, self.random_state), kmeans_labels(fallback, k, self.random_state)
-        # at lag 0: both sides describe the same window of each frame
-        agreement = float(agreement_curve(za, fallback, [0], k, self.random_state, blocks, labels[0])[0])
+        # agreement_curve at lag 0 (both sides describe the same window of each frame, and every frame is paired),
+        # from the labellings fitted here
+        agreement = float(nmi(labels[1], labels[0]))
         if agreement >= self.min_audio_agreement:
             return za, tuple(self.audio_keys), agreement, False, labels[0]
         return fallback, tuple(self.audio_fallback_keys), agreement, True, labels[1]
@@ -440,7 +441,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
         za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_, audio_labels = self._audio_side(
-            za, fallback, blocks)
+            za, fallback)
         sides = self._visual_sides(za, visual, blocks, audio_labels)
         chosen = best_visual_side(sides)
         self.visual_keys_ = chosen.keys
@@ -503,7 +504,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         self._validate()
         za, visual, fallback = self._sides(X)
         blocks = recording_blocks(recording_ids, len(za))
-        za, *_, audio_labels = self._audio_side(za, fallback, blocks)
+        za, *_, audio_labels = self._audio_side(za, fallback)
         return self._visual_sides(za, visual, blocks, audio_labels)
 
     def _visual_sides(self, za: np.ndarray, visual: list[np.ndarray], blocks: list[slice],
