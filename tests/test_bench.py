@@ -178,7 +178,6 @@ def test_visual_descriptors_measures_what_the_selection_measures_and_tables_each
     """bench/visual_descriptors.py's candidate sides are those the run's own consensus compared (its first
     member's agreements: catches the bench building another member, e.g. another seed or lag search), and its
     contingency gives each look's share per cluster."""
-    from pathlib import Path
     from types import SimpleNamespace
 
     from omegaconf import OmegaConf
