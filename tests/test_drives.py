@@ -211,12 +211,33 @@ def test_a_short_drive_neither_bounds_nor_joins_the_lag_estimate():
     assert paired_blocks(blocks, 40) == [slice(0, 600)] and paired_blocks(blocks, 0) == blocks
     assert abs(estimate_lag(X["audio"], X["visual"], 40, 3, 0, blocks).frames - 25) <= 1
     model = FeatureSwitchingClustering(3, scale="median", lag_frames="auto", max_lag_frames=40)
-    model.fit(X, recording_ids=ids)
+    with pytest.warns(UserWarning, match=r"1 of 2 drives are at most twice the camera-wheel lag \(2[456] frames\) "
+                                         r"long \(frames 600-629\)"):
+        model.fit(X, recording_ids=ids)
     assert abs(model.lag_frames_ - 25) <= 1 and not model.lag_at_search_bound_
     # the estimate is applied to the short drive too: the fit is that of both drives' audio shifted beforehand
     shifted = np.concatenate([shift_earlier(X["audio"][b], model.lag_frames_) for b in blocks])
     unshifted = FeatureSwitchingClustering(3, scale="median").fit({**X, "audio": shifted}, recording_ids=ids)
     np.testing.assert_array_equal(model.labels_, unshifted.labels_)
+
+
+def test_the_pairing_rule_and_the_short_drive_warning_at_their_cut_offs():
+    """With a lag of 10 frames a drive of 22 frames is paired in the estimate and one of 21 is not (the lag must
+    be under half the length, rounded down); a drive of 20 frames, half of them paired with its last audio frame
+    repeated, is warned of and one of 21 is not."""
+    import warnings
+
+    from terrain.clustering.lag import paired_blocks
+
+    blocks = [slice(0, 100), slice(100, 121), slice(121, 143)]
+    assert paired_blocks(blocks, 10) == [slice(0, 100), slice(121, 143)]
+    X, ids = _drives_with_a_lead((100, 20), lead=0)
+    with pytest.warns(UserWarning, match=r"1 of 2 drives .* \(frames 100-119\)"):
+        FeatureSwitchingClustering(3, scale="median", lag_frames=10).fit(X, recording_ids=ids)
+    X, ids = _drives_with_a_lead((100, 21), lead=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FeatureSwitchingClustering(3, scale="median", lag_frames=10).fit(X, recording_ids=ids)
 
 
 def test_a_one_frame_drive_is_clustered_with_the_audio_fallback():
