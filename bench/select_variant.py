@@ -103,6 +103,13 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30"],
     "audio_fallback_keys": ["mfcc"], "min_audio_agreement": 50}
 
+# Frame-weighted average linkage in eq. 3's agglomerative step (linkage="frame_average": each sequence counts by
+# its frames; issue 8, point 3), for the shipped ours (median x4) and the shipped ours_plus's members
+CANDIDATES["median x4 frames"] = {**CANDIDATES["median x4"], "linkage": "frame_average"}
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 frames"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
+    "linkage": "frame_average"}
+
 
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""

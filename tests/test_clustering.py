@@ -111,6 +111,40 @@ def test_agglomerative_on_precomputed_distances_and_auto_k():
         agglomerate(D, True)
 
 
+def test_frame_average_linkage_is_average_linkage_over_the_frames():
+    """Each item of weight w acts as w copies of itself: the tree of the weighted items has the merge heights of
+    scipy's average linkage on the copies (their zero-height merges aside) and cuts into the same partitions;
+    with unit weights it is scipy's average linkage itself. A bug in the chain's merge order or in the
+    Lance-Williams update changes the heights."""
+    from scipy.cluster.hierarchy import fcluster, linkage
+    from scipy.spatial.distance import pdist, squareform
+
+    from terrain.clustering.agglomerative import frame_average_tree
+
+    rng = np.random.default_rng(0)
+    for trial in range(10):
+        n = int(rng.integers(3, 30))
+        pts = rng.standard_normal((n, 3))
+        D = squareform(pdist(pts))
+        plain = linkage(pdist(pts), "average")
+        np.testing.assert_allclose(frame_average_tree(D, np.ones(n))[:, 2], plain[:, 2])
+        w = rng.integers(1, 5, n)
+        copies = np.repeat(np.arange(n), w)
+        of_copies = linkage(pdist(pts[copies]), "average")
+        tree = frame_average_tree(D, w.astype(float))
+        np.testing.assert_allclose(tree[:, 2], of_copies[of_copies[:, 2] > 1e-12, 2])
+        for k in range(1, n + 1):
+            assert nmi(fcluster(of_copies, k, "maxclust"), fcluster(tree, k, "maxclust")[copies]) == pytest.approx(100)
+    # a long item between two short ones: by the frames it pulls the nearer short one in first
+    D = np.array([[0, 1, 4.0], [1, 0, 2], [4, 2, 0]])
+    assert agglomerate(D, 2, "frame_average", weights=np.array([1.0, 1.0, 1.0])).tolist() == [0, 0, 1]
+    assert frame_average_tree(D, np.array([1.0, 3.0, 1.0]))[1, 2] == pytest.approx((4 + 3 * 2) / 4)
+    with pytest.raises(ValueError, match=r"weights must be 3 finite, positive numbers \(one per item\), got shape \(2,\)"):
+        frame_average_tree(D, np.ones(2))
+    with pytest.raises(ValueError, match="weights must be 3 finite, positive numbers"):
+        frame_average_tree(D, np.array([1.0, 0.0, 1.0]))
+
+
 def test_weighted_silhouette():
     from sklearn.metrics import silhouette_score
 

@@ -12,7 +12,80 @@ from sklearn.cluster import AgglomerativeClustering
 
 from terrain.checks import is_finite_number, is_int
 
-LINKAGES = ("average", "complete", "single")  # ward needs Euclidean features, not a precomputed matrix
+# ward needs Euclidean features, not a precomputed matrix. "frame_average": average linkage in which each item
+# counts by its weight (a sequence by its frames), i.e. average linkage over the frames themselves.
+LINKAGES = ("average", "complete", "single", "frame_average")
+
+
+def frame_average_tree(D: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The linkage tree (scipy's format) of average linkage with weighted items: two clusters' distance is the
+    weight-weighted mean of their items' distances, so an item of weight w acts as w copies of itself at
+    distance 0 from each other. With unit weights it is scipy's ``method="average"``.
+
+    Built by the nearest-neighbour chain (weighted average linkage is reducible, so the chain finds the same
+    merges as the greedy order in O(n^2) distance updates), then sorted by height as scipy does.
+
+    >>> D = np.array([[0, 1, 4.], [1, 0, 2], [4, 2, 0]])
+    >>> frame_average_tree(D, np.array([1.0, 1.0, 1.0]))[1].tolist()  # item 2 joins {0, 1} at (4 + 2) / 2
+    [2.0, 3.0, 3.0, 3.0]
+    >>> frame_average_tree(D, np.array([1.0, 3.0, 1.0]))[1].tolist()  # item 1 counts thrice: (4 + 3 x 2) / 4
+    [2.0, 3.0, 2.5, 3.0]
+    """
+    n = len(D)
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.shape != (n,) or not np.isfinite(weights).all() or (weights <= 0).any():
+        raise ValueError(f"weights must be {n} finite, positive numbers (one per item), got shape {weights.shape}")
+    work = np.array(D, dtype=np.float64)
+    np.fill_diagonal(work, np.inf)
+    size = weights.copy()
+    active = np.ones(n, dtype=bool)
+    merges: list[tuple[int, int, float]] = []  # (slot, slot, height): a cluster lives in its first item's slot
+    chain: list[int] = []
+    while len(merges) < n - 1:
+        if not chain:
+            chain.append(int(np.flatnonzero(active)[0]))
+        while True:
+            a = chain[-1]
+            b = int(np.argmin(work[a]))
+            if len(chain) > 1 and work[a, chain[-2]] <= work[a, b]:
+                b = chain[-2]  # ties go back along the chain, so that it ends
+            if len(chain) > 1 and b == chain[-2]:
+                break
+            chain.append(b)
+        a, b = chain.pop(), chain.pop()
+        a, b = min(a, b), max(a, b)
+        merges.append((a, b, float(work[a, b])))
+        joined = (size[a] * work[a] + size[b] * work[b]) / (size[a] + size[b])
+        work[a], work[:, a] = joined, joined
+        work[b], work[:, b] = np.inf, np.inf
+        work[a, a] = np.inf
+        size[a] += size[b]
+        active[b] = False
+    # scipy's order and numbering: merges by height, each new cluster numbered n, n + 1, ...
+    parent = np.arange(n)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    node = np.arange(n)  # the tree's id of the cluster each root stands for
+    count = np.ones(n)
+    tree = np.empty((n - 1, 4))
+    for step, (a, b, height) in enumerate(sorted(merges, key=lambda m: m[2])):
+        ra, rb = root(a), root(b)
+        x, y = sorted((node[ra], node[rb]))
+        tree[step] = (x, y, height, count[ra] + count[rb])
+        parent[rb] = ra
+        node[ra], count[ra] = n + step, count[ra] + count[rb]
+    return tree
+
+
+def _tree(D: np.ndarray, linkage: str, weights: np.ndarray) -> np.ndarray:
+    if linkage == "frame_average":
+        return frame_average_tree(D, weights)
+    return linkage_tree(squareform(D, checks=False), method=linkage)
 
 
 def weighted_silhouette(D: np.ndarray, labels: np.ndarray, weights: np.ndarray) -> float:
@@ -71,7 +144,7 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
         best, best_score = None, -np.inf
         for k in range(2, min(max_clusters, n - 1) + 1):
             labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share) if min_cluster_share > 0 \
-                else _fit(D, k, linkage)
+                else _fit(D, k, linkage, weights)
             score = weighted_silhouette(D, labels, weights) if labels is not None else -np.inf
             if score > best_score:
                 best, best_score = labels, score
@@ -83,13 +156,13 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
         raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
     k = min(int(n_clusters), n)
     if min_cluster_share == 0 or k == 1:
-        return _fit(D, k, linkage)
+        return _fit(D, k, linkage, weights)
     labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share)
     if labels is None:
         warnings.warn(f"min_cluster_share={min_cluster_share}: no cut of the tree has {k} clusters that heavy "
                       f"({k} x {min_cluster_share} > 1, or a few items outweigh the rest); the plain cut at {k} "
                       "is used and may have lighter clusters", UserWarning, stacklevel=2)
-        return _fit(D, k, linkage)
+        return _fit(D, k, linkage, weights)
     return labels
 
 
@@ -111,7 +184,7 @@ def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarra
     weights = np.asarray(weights, dtype=np.float64)
     if k * min_share > 1:
         return None
-    tree = linkage_tree(squareform(D, checks=False), method=linkage)
+    tree = _tree(D, linkage, weights)
     heavy = min_share * weights.sum() * (1 - 1e-9)  # a cluster of exactly the share counts (float rounding)
     for cut in range(k, len(D) + 1):
         labels = fcluster(tree, cut, criterion="maxclust") - 1
@@ -128,9 +201,11 @@ def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarra
     return out.astype(np.int64)
 
 
-def _fit(D: np.ndarray, k: int, linkage: str) -> np.ndarray:
+def _fit(D: np.ndarray, k: int, linkage: str, weights: np.ndarray) -> np.ndarray:
     if k == 1:
         return np.zeros(len(D), dtype=np.int64)
+    if linkage == "frame_average":  # scikit-learn has no weighted items: the tree's cut into k
+        return (fcluster(frame_average_tree(D, weights), k, criterion="maxclust") - 1).astype(np.int64)
     model = AgglomerativeClustering(n_clusters=k, metric="precomputed", linkage=linkage)
     return model.fit_predict(D).astype(np.int64)
 

@@ -176,8 +176,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         structureless audio channel decide the merges (docs/RESULTS.md, "A consensus over neighbouring fits").
     covariance_type : str
         Of the sequence EM (scikit-learn's GaussianMixture).
-    linkage : {"average", "complete", "single"}
-        Of the agglomerative step on the precomputed eq. 3 matrix.
+    linkage : {"average", "complete", "single", "frame_average"}
+        Of the agglomerative step on the precomputed eq. 3 matrix. "frame_average": average linkage in which each
+        sequence counts by its frames (average linkage over the frames, each carrying its sequence's means), so a
+        short sequence at a boundary weighs in a cluster's distances as little as it does in the labels.
     switching : bool
         False is the paper's "w/o feature switching" (Euclidean distance on [za, zv]).
     scale : {"none", "median", "rank", "zscore"}
