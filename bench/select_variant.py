@@ -110,10 +110,38 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
     "linkage": "frame_average"}
 
+# ... with image statistics that do not change when the platform turns by 90 degrees: per channel the sum and the
+# absolute difference of the vertical and horizontal neighbour differences instead of the two (planks, lines and
+# tiles seen at another heading swap them). A candidate entry "image_stats": "unoriented" maps the frames'
+# statistics so before the fit (after the clusterer's per-column standardisation, what image_statistics would
+# give if it computed them)
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 unoriented"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
+    "image_stats": "unoriented"}
+
+
+def unoriented(stats: np.ndarray) -> np.ndarray:
+    """image_statistics' 12 columns (mean, std, vertical and horizontal neighbour differences, 3 channels each)
+    with the last six as the sum and the absolute difference of the two directions.
+
+    >>> unoriented(np.arange(12.0)[None]).tolist()
+    [[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 15.0, 17.0, 19.0, 3.0, 3.0, 3.0]]
+    """
+    vertical, horizontal = stats[:, 6:9], stats[:, 9:12]
+    return np.hstack([stats[:, :6], vertical + horizontal, np.abs(vertical - horizontal)])
+
+
+def candidate_features(params: dict, features: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The features a candidate is fitted on: the run's, with its "image_stats" mapping applied."""
+    if params.get("image_stats") == "unoriented":
+        return {**features, "image_stats": unoriented(features["image_stats"])}
+    return features
+
 
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""
     params = dict(params)
+    params.pop("image_stats", None)  # a mapping of the features (candidate_features), not a parameter
     consensus = params.pop("consensus", None)
     if consensus is None:
         return FeatureSwitchingClustering(k, random_state=seed, **params)
@@ -157,7 +185,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
             if key.startswith("nmi_") or key in ("nmi", "lag_ceiling_nmi"):
                 scene.setdefault(f"{key.removeprefix('nmi_')}@run", []).append(value)
         for name, params in candidates.items():
-            fitted = make(params, k, int(cfg.seed)).fit(features, **drives)
+            fitted = make(params, k, int(cfg.seed)).fit(candidate_features(params, features), **drives)
             scores[name].append(nmi(dm.labels("train"), fitted.labels_))
             scene.setdefault(name, []).append(scores[name][-1])
             ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)

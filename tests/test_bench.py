@@ -235,3 +235,43 @@ def test_a_finished_runs_label_names_the_scene_seed_of_synthetic_scenes_only():
 
     assert label("data/synthetic/GHC_default_paper_seed3", "GHC") == "GHC seed3 s2"
     assert label("/recordings/RDA", "RDA") == "RDA s2"
+
+
+def test_segment_labels_tell_a_whole_stretch_misnamed_from_a_part_split_off_by_speed():
+    """Three 10-frame segments (classes 0, 1, 0): the second named as class 0 throughout is a whole stretch
+    misnamed; in the third, its 4 fastest frames in a cluster of their own are a part split off, 1 m/s faster than
+    the rest. Swapping the two counts (or taking the gap from the whole segment) fails this."""
+    import segment_labels
+    from terrain.synthetic import Route, Segment
+    from terrain.synthetic.route import CAMERA_LEAD_M
+
+    segments = [Segment(cls=c, look=0, heading_deg=0.0, start_m=float(i), end_m=i + 1.0)
+                for i, c in enumerate((0, 1, 0))]
+    wheel = np.repeat(np.arange(3), 10) + np.tile(np.linspace(0.05, 0.95, 10), 3) - CAMERA_LEAD_M
+    speed = np.r_[np.ones(26), np.full(4, 2.0)]
+    route = Route(segments, wheel, speed, wheel, speed)
+    truth = np.repeat([0, 1, 0], 10)
+    labels = np.r_[np.zeros(20, int), np.zeros(6, int), np.ones(4, int)]  # cluster 1 -> class 1 (Hungarian)
+    scores, rows = segment_labels.segment_errors(route, truth, labels, 2)
+    assert scores["misnamed"] == pytest.approx(100 * 14 / 30)
+    assert scores["in_whole"] == pytest.approx(100 * 10 / 30) and scores["in_part"] == pytest.approx(100 * 4 / 30)
+    assert scores["part_speed_gap"] == pytest.approx(1.0)
+    assert [(s, n, counts) for s, n, counts, *_ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}), (2, 10, {0: 6, 1: 4})]
+    with pytest.raises(ValueError, match="the route has 30 frames, the pseudo labels 29: not this split's route"):
+        segment_labels.segment_errors(route, truth[:29], labels[:29], 2)
+
+
+def test_unoriented_image_statistics_do_not_change_with_a_quarter_turn():
+    """select_variant's "unoriented" candidate: the statistics of an image and of it turned by 90 degrees are the
+    same (those of image_statistics are not: the two neighbour differences swap)."""
+    import torch
+
+    from select_variant import unoriented
+    from terrain.models.components import image_statistics
+
+    planks = torch.rand(1, 3, 16, 16)
+    planks[..., ::4] = 0.0  # dark joints every 4 columns
+    both = image_statistics(torch.cat([planks, planks.rot90(1, (2, 3))])).numpy()
+    assert not np.allclose(both[0], both[1])
+    turned = unoriented(both)
+    np.testing.assert_allclose(turned[0], turned[1], rtol=1e-5)

@@ -1,0 +1,127 @@
+"""Where the pseudo labels go wrong on a synthetic route: whole terrain stretches named as another terrain, or
+parts split off a stretch, and whether a split-off part differs from the rest of its stretch in speed.
+
+    .venv/bin/python bench/segment_labels.py <run or multirun dir> [...] [--segments]
+
+For every run below the given directories (metrics.json and pseudo_labels.csv of a synthetic scene), rebuilds
+the train split's route (terrain.synthetic.split_route) and names each cluster by the run's Hungarian map (so
+the misnamed share is 100 - its ``mapped_accuracy``). A *segment* is a stretch of the route with one terrain,
+one look and one heading, as the camera sees it. Per run:
+
+* ``misnamed``: the share of frames (x100) whose cluster is mapped to another class;
+* ``in_whole``: the part of it in segments whose majority is misnamed (a whole stretch put with another
+  terrain: a look-alike, or a heading or look that the representation tells apart);
+* ``in_part``: the part in segments whose majority is named right (some of the stretch split off);
+* ``part_speed_gap``: over the split-off parts, the frame-weighted mean of |their mean speed - the mean speed of
+  the rest of their segment| (m/s); ``route_speed_sd``: the speed's standard deviation over the split, for
+  scale. A gap near the route's spread says the parts were split off by how fast the platform went.
+
+``--segments`` also prints every segment: class, look, heading, frames, the frames of each cluster (``*``: the
+cluster is named as another class) and each cluster's mean speed there. Ground truth and the route only score:
+a development tool for issue 8.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+from terrain.clustering import HungarianMap
+from terrain.datamodules.datamodule import resolve_scene_dir
+from terrain.datamodules.scene import read_scene_info
+from terrain.synthetic import Route, split_route
+from terrain.synthetic.library import CLASS_LIBRARY
+
+COLUMNS = ("nmi", "misnamed", "in_whole", "in_part", "part_speed_gap", "route_speed_sd")
+
+
+def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray, n_classes: int) -> tuple[dict, list]:
+    """The COLUMNS but ``nmi`` for one split, and per segment (index, frames, {cluster: frames}, {cluster: mean
+    speed}, the cluster -> class map)."""
+    n = len(labels)
+    segment = route.frame_camera_segment[:n]
+    if len(route.frame_camera_segment) != n:
+        raise ValueError(f"the route has {len(route.frame_camera_segment)} frames, the pseudo labels {n}: not "
+                         "this split's route")
+    named = HungarianMap().fit(truth, labels, n_classes).mapping_
+    wrong = named[labels] != truth
+    speed = route.frame_speed[:n]
+    in_whole = in_part = 0
+    gaps, gap_weights, rows = [], [], []
+    for s in np.unique(segment):
+        at = segment == s
+        counts = {int(k): int((at & (labels == k)).sum()) for k in np.unique(labels[at])}
+        speeds = {k: float(speed[at & (labels == k)].mean()) for k in counts}
+        rows.append((int(s), int(at.sum()), counts, speeds, named))
+        bad = at & wrong
+        if not bad.any():
+            continue
+        majority = max(counts, key=counts.get)
+        if named[majority] != truth[at][0]:
+            in_whole += int(bad.sum())
+        else:
+            in_part += int(bad.sum())
+            gaps.append(abs(speed[bad].mean() - speed[at & ~wrong].mean()))
+            gap_weights.append(int(bad.sum()))
+    scores = {"misnamed": 100 * wrong.mean(), "in_whole": 100 * in_whole / n, "in_part": 100 * in_part / n,
+              "part_speed_gap": float(np.average(gaps, weights=gap_weights)) if gaps else float("nan"),
+              "route_speed_sd": float(speed.std())}
+    return scores, rows
+
+
+def read_run(run: Path) -> tuple[dict, Route | None, np.ndarray, np.ndarray, tuple[str, ...]]:
+    """metrics.json, the scene's train route (None for a recorded scene), the camera's labels and the pseudo
+    labels of a finished run."""
+    metrics = json.loads((run / "metrics.json").read_text())
+    data = metrics["config"]["data"]
+    scene_dir = resolve_scene_dir(data["scene"]["name"], data["data_dir"], data["scene"].get("synthetic"),
+                                  data["scene"].get("path"))
+    classes = tuple(read_scene_info(scene_dir).classes)
+    with open(run / "pseudo_labels.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f)]
+    labels = np.array([int(r["pseudo_label"]) for r in rows])
+    truth = np.array([classes.index(r["label"]) for r in rows])
+    return metrics, split_route(scene_dir, "train"), truth, labels, classes
+
+
+def main(roots: list[str], show_segments: bool = False) -> None:
+    print("| run | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
+    results = []
+    for root in roots:
+        for csv_path in sorted(Path(root).rglob("pseudo_labels.csv")):
+            run = csv_path.parent
+            metrics, route, truth, labels, classes = read_run(run)
+            scene_seed = (metrics["config"]["data"]["scene"].get("synthetic") or {}).get("seed")
+            name = f"{metrics['scene']} seed{scene_seed} s{metrics['seed']}"
+            if route is None:
+                print(f"(skipped {run}: a recorded scene has no route)")
+                continue
+            scores, segments = segment_errors(route, truth, labels, len(classes))
+            scores["nmi"] = metrics["cluster"]["nmi"]
+            results.append(scores)
+            print(f"| {name} | " + " | ".join(f"{scores[c]:.2f}" if c.endswith(("gap", "sd")) else f"{scores[c]:.1f}"
+                                             for c in COLUMNS) + " |", flush=True)
+            if show_segments:
+                for s, frames, counts, speeds, named in segments:
+                    seg = route.segments[s]
+                    cls = CLASS_LIBRARY[classes[seg.cls]]
+                    parts = " ".join(f"{k}{'*' if named[k] != seg.cls else ''}:{v} ({speeds[k]:.2f} m/s)"
+                                     for k, v in counts.items())
+                    print(f"    segment {s}: {cls.name}, {cls.looks[seg.look].name}, {seg.heading_deg:.0f} deg, "
+                          f"{frames} frames: {parts}")
+    if results:
+        print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in results if np.isfinite(r[c])):.2f}"
+                                           if c.endswith(("gap", "sd")) else
+                                           f"{statistics.fmean(r[c] for r in results):.1f}" for c in COLUMNS) + " |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("roots", nargs="+")
+    ap.add_argument("--segments", action="store_true", help="print every segment's labels")
+    args = ap.parse_args()
+    main(args.roots, args.segments)
