@@ -12,6 +12,11 @@ one look and one heading, as the camera sees it. Per run:
 * ``in_whole``: the part of it in segments whose majority is misnamed (a whole stretch put with another
   terrain: a look-alike, or a heading or look that the representation tells apart);
 * ``in_part``: the part in segments whose majority is named right (some of the stretch split off);
+* ``whole_class``: the part of ``in_whole`` in classes none of whose segments is named right (a terrain joined
+  with another wholesale: they look and sound alike to the method);
+* ``whole_new_heading`` / ``whole_new_look``: the rest of ``in_whole``, in segments at a heading (in a look)
+  that no segment of their class named right has: the class is found elsewhere, only not at that heading (in
+  that look). A segment can count in both;
 * ``part_speed_gap``: over the split-off parts, the frame-weighted mean of |their mean speed - the mean speed of
   the rest of their segment| (m/s); ``route_speed_sd``: the speed's standard deviation over the split, for
   scale. A gap near the route's spread says the parts were split off by how fast the platform went.
@@ -36,7 +41,8 @@ from terrain.datamodules.scene import read_scene_info
 from terrain.synthetic import Route, split_route
 from terrain.synthetic.library import CLASS_LIBRARY
 
-COLUMNS = ("nmi", "misnamed", "in_whole", "in_part", "part_speed_gap", "route_speed_sd")
+COLUMNS = ("nmi", "misnamed", "in_whole", "whole_class", "whole_new_heading", "whole_new_look", "in_part",
+           "part_speed_gap", "route_speed_sd")
 
 
 def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray, n_classes: int) -> tuple[dict, list]:
@@ -51,6 +57,7 @@ def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray, n_classe
     wrong = named[labels] != truth
     speed = route.frame_speed[:n]
     in_whole = in_part = 0
+    whole: list[tuple[int, int]] = []  # (segment, misnamed frames) of the segments whose majority is misnamed
     gaps, gap_weights, rows = [], [], []
     for s in np.unique(segment):
         at = segment == s
@@ -63,11 +70,22 @@ def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray, n_classe
         majority = max(counts, key=counts.get)
         if named[majority] != truth[at][0]:
             in_whole += int(bad.sum())
+            whole.append((int(s), int(bad.sum())))
         else:
             in_part += int(bad.sum())
             gaps.append(abs(speed[bad].mean() - speed[at & ~wrong].mean()))
             gap_weights.append(int(bad.sum()))
-    scores = {"misnamed": 100 * wrong.mean(), "in_whole": 100 * in_whole / n, "in_part": 100 * in_part / n,
+    whole_ids = {s for s, _ in whole}
+    named_right = [route.segments[s] for s, *_ in rows if s not in whole_ids]  # majority named right
+    found = {r.cls for r in named_right}
+    whole_class = sum(k for s, k in whole if route.segments[s].cls not in found)
+    elsewhere = [(route.segments[s], k) for s, k in whole if route.segments[s].cls in found]
+    new_heading = sum(k for seg, k in elsewhere if not any(
+        r.cls == seg.cls and r.heading_deg == seg.heading_deg for r in named_right))
+    new_look = sum(k for seg, k in elsewhere if not any(r.cls == seg.cls and r.look == seg.look for r in named_right))
+    scores = {"misnamed": 100 * wrong.mean(), "in_whole": 100 * in_whole / n,
+              "whole_class": 100 * whole_class / n, "whole_new_heading": 100 * new_heading / n, "whole_new_look": 100 * new_look / n,
+              "in_part": 100 * in_part / n,
               "part_speed_gap": float(np.average(gaps, weights=gap_weights)) if gaps else float("nan"),
               "route_speed_sd": float(speed.std())}
     return scores, rows

@@ -238,27 +238,33 @@ def test_a_finished_runs_label_names_the_scene_seed_of_synthetic_scenes_only():
 
 
 def test_segment_labels_tell_a_whole_stretch_misnamed_from_a_part_split_off_by_speed():
-    """Three 10-frame segments (classes 0, 1, 0): the second named as class 0 throughout is a whole stretch
-    misnamed; in the third, its 4 fastest frames in a cluster of their own are a part split off, 1 m/s faster than
-    the rest. Swapping the two counts (or taking the gap from the whole segment) fails this."""
+    """Segments (class, heading, frames): (0, 0, 10), (1, 0, 10), (0, 0, 10), (0, 90, 10), (2, 0, 20). The second
+    is named as class 0 throughout: a whole stretch misnamed, and class 1 is named right nowhere. In the third,
+    its 4 fastest frames in a cluster of their own are a part split off, 1 m/s faster than the rest. The fourth,
+    named as class 2, is a whole stretch of a class found elsewhere, at a heading it has nowhere else. Swapping
+    any two of these counts, or taking the speed gap against the whole segment, fails this."""
     import segment_labels
     from terrain.synthetic import Route, Segment
     from terrain.synthetic.route import CAMERA_LEAD_M
 
-    segments = [Segment(cls=c, look=0, heading_deg=0.0, start_m=float(i), end_m=i + 1.0)
-                for i, c in enumerate((0, 1, 0))]
-    wheel = np.repeat(np.arange(3), 10) + np.tile(np.linspace(0.05, 0.95, 10), 3) - CAMERA_LEAD_M
-    speed = np.r_[np.ones(26), np.full(4, 2.0)]
+    layout = ((0, 0.0, 10), (1, 0.0, 10), (0, 0.0, 10), (0, 90.0, 10), (2, 0.0, 20))
+    segments = [Segment(cls=c, look=0, heading_deg=h, start_m=float(i), end_m=i + 1.0)
+                for i, (c, h, _) in enumerate(layout)]
+    wheel = np.concatenate([i + np.linspace(0.05, 0.95, n) for i, (*_, n) in enumerate(layout)]) - CAMERA_LEAD_M
+    speed = np.r_[np.ones(26), np.full(4, 2.0), np.ones(30)]
     route = Route(segments, wheel, speed, wheel, speed)
-    truth = np.repeat([0, 1, 0], 10)
-    labels = np.r_[np.zeros(20, int), np.zeros(6, int), np.ones(4, int)]  # cluster 1 -> class 1 (Hungarian)
-    scores, rows = segment_labels.segment_errors(route, truth, labels, 2)
-    assert scores["misnamed"] == pytest.approx(100 * 14 / 30)
-    assert scores["in_whole"] == pytest.approx(100 * 10 / 30) and scores["in_part"] == pytest.approx(100 * 4 / 30)
+    truth = np.repeat([c for c, *_ in layout], [n for *_, n in layout])
+    # cluster 0 -> class 0, 1 -> class 2, 2 -> class 1 (the Hungarian map of this table)
+    labels = np.r_[np.zeros(26, int), np.full(4, 2), np.ones(30, int)]
+    scores, rows = segment_labels.segment_errors(route, truth, labels, 3)
+    expected = {"misnamed": 24, "in_whole": 20, "whole_class": 10, "whole_new_heading": 10, "whole_new_look": 0,
+                "in_part": 4}
+    assert {k: scores[k] for k in expected} == pytest.approx({k: 100 * v / 60 for k, v in expected.items()})
     assert scores["part_speed_gap"] == pytest.approx(1.0)
-    assert [(s, n, counts) for s, n, counts, *_ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}), (2, 10, {0: 6, 1: 4})]
-    with pytest.raises(ValueError, match="the route has 30 frames, the pseudo labels 29: not this split's route"):
-        segment_labels.segment_errors(route, truth[:29], labels[:29], 2)
+    assert [(s, n, counts) for s, n, counts, *_ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}),
+                                                             (2, 10, {0: 6, 2: 4}), (3, 10, {1: 10}), (4, 20, {1: 20})]
+    with pytest.raises(ValueError, match="the route has 60 frames, the pseudo labels 59: not this split's route"):
+        segment_labels.segment_errors(route, truth[:59], labels[:59], 3)
 
 
 def test_unoriented_image_statistics_do_not_change_with_a_quarter_turn():
