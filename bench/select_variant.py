@@ -104,7 +104,8 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     "audio_fallback_keys": ["mfcc"], "min_audio_agreement": 50}
 
 # Frame-weighted average linkage in eq. 3's agglomerative step (linkage="frame_average": each sequence counts by
-# its frames; issue 8, point 3), for the shipped ours (median x4) and the shipped ours_plus's members
+# its frames; issue 8, point 3), for the shipped ours (median x4) and the shipped ours_plus's members (neither
+# adopted; docs/RESULTS.md, "Frame-weighted linkage and heading-free image statistics")
 CANDIDATES["median x4 frames"] = {**CANDIDATES["median x4"], "linkage": "frame_average"}
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 frames"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
@@ -114,7 +115,7 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
 # absolute difference of the vertical and horizontal neighbour differences instead of the two (planks, lines and
 # tiles seen at another heading swap them). A candidate entry "image_stats": "unoriented" maps the frames'
 # statistics so before the fit (after the clusterer's per-column standardisation, what image_statistics would
-# give if it computed them)
+# give if it computed them). Not adopted (same section)
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 unoriented"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
     "image_stats": "unoriented"}
