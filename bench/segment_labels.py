@@ -9,9 +9,9 @@ the misnamed share is 100 - its ``mapped_accuracy``). A *segment* is a stretch o
 one look and one heading, as the camera sees it. Per run:
 
 * ``misnamed``: the share of frames (x100) whose cluster is mapped to another class;
-* ``in_whole``: the part of it in segments whose majority is misnamed (a whole stretch put with another
+* ``in_whole``: the part of it in segments whose largest cluster is misnamed (a whole stretch put with another
   terrain: a look-alike, or a heading or look that the representation tells apart);
-* ``in_part``: the part in segments whose majority is named right (some of the stretch split off);
+* ``in_part``: the part in segments whose largest cluster is named right (some of the stretch split off);
 * ``whole_class``: the part of ``in_whole`` in classes none of whose segments is named right (a terrain joined
   with another wholesale: they look and sound alike to the method);
 * ``whole_new_heading`` / ``whole_new_look``: the rest of ``in_whole``, in segments at a heading (in a look)
@@ -20,6 +20,9 @@ one look and one heading, as the camera sees it. Per run:
 * ``part_speed_gap``: over the split-off parts, the frame-weighted mean of |their mean speed - the mean speed of
   the rest of their segment| (m/s); ``route_speed_sd``: the speed's standard deviation over the split, for
   scale. A gap near the route's spread says the parts were split off by how fast the platform went.
+
+The last row is each column's mean over the runs (for ``part_speed_gap``, over the runs that have split-off
+parts).
 
 ``--segments`` also prints every segment: class, look, heading, frames, the frames of each cluster (``*``: the
 cluster is named as another class) and each cluster's mean speed there. Ground truth and the route only score:
@@ -45,65 +48,69 @@ COLUMNS = ("nmi", "misnamed", "in_whole", "whole_class", "whole_new_heading", "w
            "part_speed_gap", "route_speed_sd")
 
 
-def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray, n_classes: int) -> tuple[dict, list]:
-    """The COLUMNS but ``nmi`` for one split, and per segment (index, frames, {cluster: frames}, {cluster: mean
-    speed}, the cluster -> class map)."""
+def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray,
+                   n_classes: int) -> tuple[dict, np.ndarray, list]:
+    """The COLUMNS but ``nmi`` for one split, the cluster -> class map, and per segment (index, frames,
+    {cluster: frames}, {cluster: mean speed})."""
     n = len(labels)
-    segment = route.frame_camera_segment[:n]
     if len(route.frame_camera_segment) != n:
         raise ValueError(f"the route has {len(route.frame_camera_segment)} frames, the pseudo labels {n}: not "
                          "this split's route")
+    segment, speed = route.frame_camera_segment, route.frame_speed
     named = HungarianMap().fit(truth, labels, n_classes).mapping_
     wrong = named[labels] != truth
-    speed = route.frame_speed[:n]
-    in_whole = in_part = 0
-    whole: list[tuple[int, int]] = []  # (segment, misnamed frames) of the segments whose majority is misnamed
+    in_part = 0
+    whole: list[tuple[int, int]] = []  # (segment, misnamed frames) of the segments whose largest cluster is misnamed
     gaps, gap_weights, rows = [], [], []
     for s in np.unique(segment):
         at = segment == s
         counts = {int(k): int((at & (labels == k)).sum()) for k in np.unique(labels[at])}
-        speeds = {k: float(speed[at & (labels == k)].mean()) for k in counts}
-        rows.append((int(s), int(at.sum()), counts, speeds, named))
+        rows.append((int(s), int(at.sum()), counts, {k: float(speed[at & (labels == k)].mean()) for k in counts}))
         bad = at & wrong
         if not bad.any():
             continue
-        majority = max(counts, key=counts.get)
-        if named[majority] != truth[at][0]:
-            in_whole += int(bad.sum())
+        if named[max(counts, key=counts.get)] != truth[at][0]:
             whole.append((int(s), int(bad.sum())))
         else:
             in_part += int(bad.sum())
             gaps.append(abs(speed[bad].mean() - speed[at & ~wrong].mean()))
             gap_weights.append(int(bad.sum()))
     whole_ids = {s for s, _ in whole}
-    named_right = [route.segments[s] for s, *_ in rows if s not in whole_ids]  # majority named right
+    named_right = [route.segments[s] for s, *_ in rows if s not in whole_ids]  # largest cluster named right
     found = {r.cls for r in named_right}
-    whole_class = sum(k for s, k in whole if route.segments[s].cls not in found)
     elsewhere = [(route.segments[s], k) for s, k in whole if route.segments[s].cls in found]
-    new_heading = sum(k for seg, k in elsewhere if not any(
-        r.cls == seg.cls and r.heading_deg == seg.heading_deg for r in named_right))
+    new_heading = sum(k for seg, k in elsewhere
+                      if not any(r.cls == seg.cls and r.heading_deg == seg.heading_deg for r in named_right))
     new_look = sum(k for seg, k in elsewhere if not any(r.cls == seg.cls and r.look == seg.look for r in named_right))
-    scores = {"misnamed": 100 * wrong.mean(), "in_whole": 100 * in_whole / n,
-              "whole_class": 100 * whole_class / n, "whole_new_heading": 100 * new_heading / n, "whole_new_look": 100 * new_look / n,
+    scores = {"misnamed": 100 * wrong.mean(), "in_whole": 100 * sum(k for _, k in whole) / n,
+              "whole_class": 100 * sum(k for s, k in whole if route.segments[s].cls not in found) / n,
+              "whole_new_heading": 100 * new_heading / n, "whole_new_look": 100 * new_look / n,
               "in_part": 100 * in_part / n,
               "part_speed_gap": float(np.average(gaps, weights=gap_weights)) if gaps else float("nan"),
               "route_speed_sd": float(speed.std())}
-    return scores, rows
+    return scores, named, rows
 
 
-def read_run(run: Path) -> tuple[dict, Route | None, np.ndarray, np.ndarray, tuple[str, ...]]:
-    """metrics.json, the scene's train route (None for a recorded scene), the camera's labels and the pseudo
-    labels of a finished run."""
+def read_run(run: Path) -> tuple[dict, Route | None, np.ndarray | None, np.ndarray | None, tuple[str, ...]]:
+    """metrics.json, the scene's train route, the camera's labels and the pseudo labels of a finished run (a
+    recorded scene: no route and nothing read)."""
     metrics = json.loads((run / "metrics.json").read_text())
     data = metrics["config"]["data"]
     scene_dir = resolve_scene_dir(data["scene"]["name"], data["data_dir"], data["scene"].get("synthetic"),
                                   data["scene"].get("path"))
     classes = tuple(read_scene_info(scene_dir).classes)
+    route = split_route(scene_dir, "train")
+    if route is None:
+        return metrics, None, None, None, classes
     with open(run / "pseudo_labels.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f)]
+        rows = list(csv.DictReader(f))
     labels = np.array([int(r["pseudo_label"]) for r in rows])
     truth = np.array([classes.index(r["label"]) for r in rows])
-    return metrics, split_route(scene_dir, "train"), truth, labels, classes
+    return metrics, route, truth, labels, classes
+
+
+def _cell(column: str, value: float) -> str:
+    return f"{value:.2f}" if column.endswith(("gap", "sd")) else f"{value:.1f}"
 
 
 def main(roots: list[str], show_segments: bool = False) -> None:
@@ -113,28 +120,27 @@ def main(roots: list[str], show_segments: bool = False) -> None:
         for csv_path in sorted(Path(root).rglob("pseudo_labels.csv")):
             run = csv_path.parent
             metrics, route, truth, labels, classes = read_run(run)
-            scene_seed = (metrics["config"]["data"]["scene"].get("synthetic") or {}).get("seed")
-            name = f"{metrics['scene']} seed{scene_seed} s{metrics['seed']}"
             if route is None:
                 print(f"(skipped {run}: a recorded scene has no route)")
                 continue
-            scores, segments = segment_errors(route, truth, labels, len(classes))
+            scene_seed = (metrics["config"]["data"]["scene"].get("synthetic") or {}).get("seed")
+            scores, named, segments = segment_errors(route, truth, labels, len(classes))
             scores["nmi"] = metrics["cluster"]["nmi"]
             results.append(scores)
-            print(f"| {name} | " + " | ".join(f"{scores[c]:.2f}" if c.endswith(("gap", "sd")) else f"{scores[c]:.1f}"
-                                             for c in COLUMNS) + " |", flush=True)
+            print(f"| {metrics['scene']} seed{scene_seed} s{metrics['seed']} | "
+                  + " | ".join(_cell(c, scores[c]) for c in COLUMNS) + " |", flush=True)
             if show_segments:
-                for s, frames, counts, speeds, named in segments:
+                for s, frames, counts, speeds in segments:
                     seg = route.segments[s]
                     cls = CLASS_LIBRARY[classes[seg.cls]]
                     parts = " ".join(f"{k}{'*' if named[k] != seg.cls else ''}:{v} ({speeds[k]:.2f} m/s)"
                                      for k, v in counts.items())
                     print(f"    segment {s}: {cls.name}, {cls.looks[seg.look].name}, {seg.heading_deg:.0f} deg, "
                           f"{frames} frames: {parts}")
-    if results:
-        print("| **mean** | " + " | ".join(f"{statistics.fmean(r[c] for r in results if np.isfinite(r[c])):.2f}"
-                                           if c.endswith(("gap", "sd")) else
-                                           f"{statistics.fmean(r[c] for r in results):.1f}" for c in COLUMNS) + " |")
+    if results:  # each column's mean over the runs that have it (a run without split-off parts has no gap)
+        means = {c: np.nanmean([r[c] for r in results]) if any(np.isfinite(r[c]) for r in results) else float("nan")
+                 for c in COLUMNS}
+        print("| **mean** | " + " | ".join(_cell(c, means[c]) for c in COLUMNS) + " |")
 
 
 if __name__ == "__main__":

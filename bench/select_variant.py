@@ -113,9 +113,9 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
 
 # ... with image statistics that do not change when the platform turns by 90 degrees: per channel the sum and the
 # absolute difference of the vertical and horizontal neighbour differences instead of the two (planks, lines and
-# tiles seen at another heading swap them). A candidate entry "image_stats": "unoriented" maps the frames'
-# statistics so before the fit (after the clusterer's per-column standardisation, what image_statistics would
-# give if it computed them). Not adopted (same section)
+# tiles seen at another heading swap them). For a candidate entry "image_stats": "unoriented",
+# candidate_features maps the run's statistics before the fit; after the clusterer's per-column standardisation
+# this equals computing them from the pixels. Not adopted (same section)
 CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 unoriented"] = {
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
     "image_stats": "unoriented"}

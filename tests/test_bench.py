@@ -256,13 +256,14 @@ def test_segment_labels_tell_a_whole_stretch_misnamed_from_a_part_split_off_by_s
     truth = np.repeat([c for c, *_ in layout], [n for *_, n in layout])
     # cluster 0 -> class 0, 1 -> class 2, 2 -> class 1 (the Hungarian map of this table)
     labels = np.r_[np.zeros(26, int), np.full(4, 2), np.ones(30, int)]
-    scores, rows = segment_labels.segment_errors(route, truth, labels, 3)
+    scores, named, rows = segment_labels.segment_errors(route, truth, labels, 3)
     expected = {"misnamed": 24, "in_whole": 20, "whole_class": 10, "whole_new_heading": 10, "whole_new_look": 0,
                 "in_part": 4}
     assert {k: scores[k] for k in expected} == pytest.approx({k: 100 * v / 60 for k, v in expected.items()})
     assert scores["part_speed_gap"] == pytest.approx(1.0)
-    assert [(s, n, counts) for s, n, counts, *_ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}),
-                                                             (2, 10, {0: 6, 2: 4}), (3, 10, {1: 10}), (4, 20, {1: 20})]
+    assert named.tolist() == [0, 2, 1]
+    assert [(s, n, counts) for s, n, counts, _ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}),
+                                                            (2, 10, {0: 6, 2: 4}), (3, 10, {1: 10}), (4, 20, {1: 20})]
     with pytest.raises(ValueError, match="the route has 60 frames, the pseudo labels 59: not this split's route"):
         segment_labels.segment_errors(route, truth[:59], labels[:59], 3)
 

@@ -135,11 +135,22 @@ def test_frame_average_linkage_is_average_linkage_over_the_frames():
         np.testing.assert_allclose(tree[:, 2], of_copies[of_copies[:, 2] > 1e-12, 2])
         for k in range(1, n + 1):
             assert nmi(fcluster(of_copies, k, "maxclust"), fcluster(tree, k, "maxclust")[copies]) == pytest.approx(100)
-    # a long item between two short ones: by the frames it pulls the nearer short one in first
+    # agglomerate reads the weights: points 0, 2, 5, 9 cut in two are {0, 2, 5} | {9} counted once each, but
+    # {0, 2} | {5, 9} when 5 and 9 weigh 4 and 0 weighs 5 (by the frames, 5 is nearer 9 than {0, 2} is)
+    x = np.array([0.0, 2.0, 5.0, 9.0])
+    D = np.abs(x[:, None] - x[None, :])
+    assert agglomerate(D, 2, "frame_average").tolist() == [0, 0, 0, 1]
+    assert agglomerate(D, 2, "frame_average", weights=np.array([5.0, 3.0, 4.0, 4.0])).tolist() == [0, 0, 1, 1]
+    # and under a share bound (the third item alone holds a fifth of the frames)
+    assert agglomerate(D, 2, "frame_average", weights=np.array([5.0, 3.0, 4.0, 4.0]),
+                       min_cluster_share=0.3).tolist() == [0, 0, 1, 1]
+    # tied heights: still k clusters (fcluster's maxclust cut of this tree gives 2 for k = 3)
+    tied = np.array([[0, 1, 5, 5], [1, 0, 5, 5], [5, 5, 0, 1], [5, 5, 1, 0.0]])
+    assert len(set(agglomerate(tied, 3, "frame_average").tolist())) == 3
     D = np.array([[0, 1, 4.0], [1, 0, 2], [4, 2, 0]])
-    assert agglomerate(D, 2, "frame_average", weights=np.array([1.0, 1.0, 1.0])).tolist() == [0, 0, 1]
     assert frame_average_tree(D, np.array([1.0, 3.0, 1.0]))[1, 2] == pytest.approx((4 + 3 * 2) / 4)
-    with pytest.raises(ValueError, match=r"weights must be 3 finite, positive numbers \(one per item\), got shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"weights must be 3 finite, positive numbers \(one per item\), "
+                                         r"got shape \(2,\)"):
         frame_average_tree(D, np.ones(2))
     with pytest.raises(ValueError, match="weights must be 3 finite, positive numbers"):
         frame_average_tree(D, np.array([1.0, 0.0, 1.0]))

@@ -240,6 +240,24 @@ def test_the_pairing_rule_and_the_short_drive_warning_at_their_cut_offs():
         FeatureSwitchingClustering(3, scale="median", lag_frames=10).fit(X, recording_ids=ids)
 
 
+def test_a_consensus_warns_of_a_short_drive_once_at_its_caller():
+    """Nine members each fit with the applied lag; the user is told once, at the line that fitted the consensus
+    (each member's warning pointed into joblib's threads or the consensus)."""
+    import warnings
+
+    from terrain.clustering import ConsensusClustering
+
+    X, ids = _drives_with_a_lead((100, 20), lead=0)
+    consensus = ConsensusClustering(FeatureSwitchingClustering(scale="median", lag_frames=10), n_clusters=3,
+                                    components_per_cluster=[1, 2, 3], n_seeds=3)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        consensus.fit(X, recording_ids=ids)
+    short = [w for w in caught if "at most twice the camera-wheel lag" in str(w.message)]
+    assert len(short) == 1 and short[0].filename == __file__, [(w.filename, str(w.message)) for w in short]
+    assert "(frames 100-119)" in str(short[0].message)
+
+
 def test_a_one_frame_drive_is_clustered_with_the_audio_fallback():
     """A drive of a single frame (a split's last frame, say) pairs only with itself: the fallback's agreement at
     lag 0 and a lag search bounded by the longest drive both take it (the shortest drive's bound was "[0, 0)", a

@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.cluster.hierarchy import fcluster
+from scipy.cluster.hierarchy import cut_tree, fcluster
 from scipy.cluster.hierarchy import linkage as linkage_tree
 from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
@@ -20,7 +20,8 @@ LINKAGES = ("average", "complete", "single", "frame_average")
 def frame_average_tree(D: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """The linkage tree (scipy's format) of average linkage with weighted items: two clusters' distance is the
     weight-weighted mean of their items' distances, so an item of weight w acts as w copies of itself at
-    distance 0 from each other. With unit weights it is scipy's ``method="average"``.
+    distance 0 from each other. With unit weights it is scipy's ``method="average"`` (up to the order of tied
+    merges, which both break validly).
 
     Built by the nearest-neighbour chain (weighted average linkage is reducible, so the chain finds the same
     merges as the greedy order in O(n^2) distance updates), then sorted by height as scipy does.
@@ -204,8 +205,9 @@ def share_bounded_labels(D: np.ndarray, k: int, linkage: str, weights: np.ndarra
 def _fit(D: np.ndarray, k: int, linkage: str, weights: np.ndarray) -> np.ndarray:
     if k == 1:
         return np.zeros(len(D), dtype=np.int64)
-    if linkage == "frame_average":  # scikit-learn has no weighted items: the tree's cut into k
-        return (fcluster(frame_average_tree(D, weights), k, criterion="maxclust") - 1).astype(np.int64)
+    if linkage == "frame_average":  # scikit-learn has no weighted items: the tree after n - k merges (with tied
+        # heights, fcluster's maxclust cut can leave fewer than k)
+        return cut_tree(frame_average_tree(D, weights), n_clusters=k).ravel().astype(np.int64)
     model = AgglomerativeClustering(n_clusters=k, metric="precomputed", linkage=linkage)
     return model.fit_predict(D).astype(np.int64)
 

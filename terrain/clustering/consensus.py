@@ -26,8 +26,9 @@ from threadpoolctl import threadpool_limits
 from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
+from terrain.clustering.lag import SHORT_DRIVES_WARNING, warn_short_drives
 from terrain.clustering.metrics import nmi
-from terrain.clustering.sequences import sequence_ids
+from terrain.clustering.sequences import recording_blocks, sequence_ids
 
 
 class ConsensusClustering(ClusterMixin, BaseEstimator):
@@ -143,7 +144,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                    for i, (per, seed) in enumerate(settings)]
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
         # once around all of them (a member's own limit would restore the count while another still runs)
-        with threadpool_limits(limits=1, user_api="blas"):
+        # one warning of short drives, from here below, not one per member
+        with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=SHORT_DRIVES_WARNING)
             first = []
             params = members[0].get_params()
             chooses_visual = params.get("visual_selection", "all") != "all" and len(params.get("visual_keys", ())) > 1
@@ -163,6 +166,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
+        n_frames = len(self.members_[0].labels_)
+        warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")

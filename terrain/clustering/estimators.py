@@ -26,7 +26,7 @@ from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
 from terrain.clustering.lag import (LagEstimate, agreement_curve, estimate_lag, kmeans_labels, longest_lag,
-                                    shift_earlier, warn_at_search_bound)
+                                    shift_earlier, warn_at_search_bound, warn_short_drives)
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.metrics import nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
@@ -131,20 +131,6 @@ def best_visual_side(sides: Sequence[VisualSide]) -> VisualSide:
     """The side ``visual_selection="agreement"`` uses: the best agreement with the audio, the first (fullest) on a
     tie; a lone candidate is itself."""
     return max(sides, key=lambda side: side.agreement)
-
-
-def _warn_short_drives(blocks: list[slice], lag: int) -> None:
-    """Warn of the drives of at most twice the lag: the shift pairs at least half of their camera frames with
-    their last audio frame repeated (the wheel never reached what the camera saw last), so the audio says
-    little of their terrain."""
-    if lag <= 0:
-        return
-    short = [b for b in blocks if b.stop - b.start <= 2 * lag]
-    if short:
-        spans = ", ".join(f"frames {b.start}-{b.stop - 1}" for b in short[:5]) + (", ..." if len(short) > 5 else "")
-        warnings.warn(f"{len(short)} of {len(blocks)} drives are at most twice the camera-wheel lag ({lag} frames) "
-                      f"long ({spans}): at least half of their frames are paired with their last audio frame "
-                      "repeated, so their pseudo labels rest on little of their own audio", UserWarning, stacklevel=3)
 
 
 def _dense(labels: np.ndarray) -> np.ndarray:
@@ -469,7 +455,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             self.lag_at_search_bound_ = chosen.lag.at_search_bound
             if chosen.lag.at_search_bound:  # only the applied estimate's refusal is told
                 warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
-        _warn_short_drives(blocks, self.lag_frames_)
+        warn_short_drives(blocks, self.lag_frames_, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
         # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
         proposer = za if self.proposal == "audio" else joined([za, visual[0]])

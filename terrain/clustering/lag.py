@@ -62,6 +62,24 @@ def warn_at_search_bound(max_lag: int, stacklevel: int = 2) -> None:
                   "if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=stacklevel)
 
 
+# the start of warn_short_drives' message after its counts (a consensus silences its members' and warns once)
+SHORT_DRIVES_WARNING = r"\d+ of \d+ drives are at most twice the camera-wheel lag"
+
+
+def warn_short_drives(blocks: list[slice], lag: int, stacklevel: int = 2) -> None:
+    """Warn of the drives of at most twice ``lag`` frames: shifted by it, at least half of their frames are
+    paired with copies of their last audio frame (the wheel never reached what the camera saw there), so
+    their pseudo labels rest on little of their own audio."""
+    short = [b for b in blocks if b.stop - b.start <= 2 * lag] if lag > 0 else []
+    if short:
+        spans = ", ".join(f"frames {b.start}-{b.stop - 1}" if b.stop - b.start > 1 else f"frame {b.start}"
+                          for b in short[:5]) + (", ..." if len(short) > 5 else "")
+        warnings.warn(f"{len(short)} of {len(blocks)} drives are at most twice the camera-wheel lag ({lag} frames) "
+                      f"long ({spans}): at least half of their frames are paired with copies of their last audio "
+                      "frame, so their pseudo labels rest on little of their own audio", UserWarning,
+                      stacklevel=stacklevel)
+
+
 def longest_lag(blocks: list[slice]) -> int:
     """The largest shift that some drive of ``blocks`` can pair: under half the longest drive (0 for any drive)."""
     return max(0, max(b.stop - b.start for b in blocks) // 2 - 1)
