@@ -69,7 +69,9 @@ def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray,
         bad = at & wrong
         if not bad.any():
             continue
-        if named[max(counts, key=counts.get)] != truth[at][0]:
+        # the route's class, not the first frame's label: at a boundary the written label can be the
+        # neighbour's by a frame
+        if named[max(counts, key=counts.get)] != route.segments[s].cls:
             whole.append((int(s), int(bad.sum())))
         else:
             in_part += int(bad.sum())

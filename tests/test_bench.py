@@ -264,6 +264,12 @@ def test_segment_labels_tell_a_whole_stretch_misnamed_from_a_part_split_off_by_s
     assert named.tolist() == [0, 2, 1]
     assert [(s, n, counts) for s, n, counts, _ in rows] == [(0, 10, {0: 10}), (1, 10, {0: 10}),
                                                             (2, 10, {0: 6, 2: 4}), (3, 10, {1: 10}), (4, 20, {1: 20})]
+    # the first frame of the second segment written with its neighbour's label (a boundary off by a frame): the
+    # stretch is still whole and misnamed, by the route's class (the first frame's label made it named right)
+    truth[10] = 0
+    scores, *_ = segment_labels.segment_errors(route, truth, labels, 3)
+    expected = {"misnamed": 23, "in_whole": 19, "whole_class": 9, "whole_new_heading": 10, "in_part": 4}
+    assert {k: scores[k] for k in expected} == pytest.approx({k: 100 * v / 60 for k, v in expected.items()})
     with pytest.raises(ValueError, match="the route has 60 frames, the pseudo labels 59: not this split's route"):
         segment_labels.segment_errors(route, truth[:59], labels[:59], 3)
 
