@@ -42,11 +42,12 @@ PAPER_TABLE_I = {**PAPER_TABLE_II, "audio_visual_vade": 50.6}
 FEATURES = {"audio": "audio", "visual": "visual", "audio_visual": "audio-visual"}
 CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 # What each run logs about where its own clustering loses (terrain.callbacks.pseudo_labels), in the order a reader
-# asks: are the sequences pure, could an audio-led labelling reach the camera's labels, did every fit or the vote
-# fail, which modality decided, was the lag right.
+# asks: are the sequences pure, does the merge get pure sequences right, could an audio-led labelling reach the
+# camera's labels, did every fit or the vote fail, which modality decided, was the lag right.
 # Each is (label, scale): the scale shows a share logged as 0..1 in percent, as the scores are.
 DIAGNOSTICS = {
     "sequence_ceiling_nmi": ("sequence ceiling (each sequence named by its majority terrain)", 1.0),
+    "merge_ceiling_nmi": ("merge ceiling (the merge given the true terrain runs as its sequences)", 1.0),
     "lag_ceiling_nmi": ("lag ceiling (the floor under the wheel, scored against the camera's labels)", 1.0),
     "member_nmi_min": ("consensus members' NMI, lowest", 1.0),
     "member_nmi_mean": ("consensus members' NMI, mean", 1.0),

@@ -33,6 +33,55 @@ def test_sequence_ceiling_is_the_best_merge_of_the_sequences():
     assert sequence_ceiling_nmi(truth, mixed) == pytest.approx(nmi(truth, np.r_[np.zeros(15, int), np.ones(25, int)]))
 
 
+def _or_trap_scene():
+    """Runs A1 B C A2 B C (50 frames each): B and C sound alike (audio 0.1 apart) but look apart (10), A's two
+    runs are 0.5 apart in both. Eq. 3's minimum joins B with C before A's runs; the concatenation does not."""
+    rng = np.random.default_rng(0)
+    runs = [("A1", 0), ("B", 1), ("C", 2), ("A2", 0), ("B", 1), ("C", 2)]
+    audio = {"A1": (0.0, 0.0), "A2": (0.5, 0.0), "B": (5.0, 0.0), "C": (5.1, 0.0)}
+    visual = {"A1": (0.0, 0.0), "A2": (0.5, 0.0), "B": (10.0, 0.0), "C": (20.0, 0.0)}
+    truth = np.repeat([c for _, c in runs], 50)
+    X = {key: np.repeat([means[r] for r, _ in runs], 50, axis=0) + rng.normal(0, 0.01, (len(truth), 2))
+         for key, means in (("audio", audio), ("visual", visual))}
+    return truth, X
+
+
+def test_merge_ceiling_is_the_merge_of_the_true_runs():
+    """fit(sequences=truth) takes the truth's runs as the sequences (no EM); merge_ceiling_nmi scores that merge,
+    so a merge rule that joins two terrains even given pure sequences (eq. 3's minimum on a scene where each
+    modality confuses another pair) shows below 100 while the concatenation's is 100. A consensus is scored by its
+    first member's merge; a clusterer without eq. 3 has none."""
+    from sklearn.exceptions import NotFittedError
+
+    from terrain.clustering import ConsensusClustering, FrameClustering, merge_ceiling_nmi, sequence_ids
+
+    truth, X = _or_trap_scene()
+    switching = FeatureSwitchingClustering(3, components_per_cluster=5).fit(X, sequences=truth)
+    assert switching.audio_labels_ is None
+    assert switching.sequence_ids_.tolist() == sequence_ids(truth).tolist() == np.repeat(np.arange(6), 50).tolist()
+    runs = switching.sequence_labels_
+    assert runs[1] == runs[2] == runs[4] == runs[5] and len({runs[0], runs[3], runs[1]}) == 3  # B+C; A split
+    ceiling = merge_ceiling_nmi(FeatureSwitchingClustering(3, components_per_cluster=5).fit(X), X, truth)
+    assert ceiling == pytest.approx(nmi(truth, switching.labels_)) and ceiling < 70  # 64.7
+    concat = FeatureSwitchingClustering(3, switching=False, components_per_cluster=5).fit(X)
+    assert merge_ceiling_nmi(concat, X, truth) == pytest.approx(100.0)
+    with pytest.raises(NotFittedError):
+        merge_ceiling_nmi(FeatureSwitchingClustering(3), X, truth)
+    # per drive: a run that continues across two drives is two sequences
+    drives = np.repeat([0, 1], 150)
+    with pytest.warns(UserWarning, match="only 2 sequences to merge into n_clusters=3"):
+        per_drive = FeatureSwitchingClustering(3).fit(X, recording_ids=drives, sequences=np.zeros(300, int))
+    assert per_drive.n_sequences_ == 2
+    consensus = ConsensusClustering(FeatureSwitchingClustering(switching=False), n_clusters=3,
+                                    components_per_cluster=[1, 2], n_seeds=1).fit(X)
+    assert merge_ceiling_nmi(consensus, X, truth) == pytest.approx(100.0)
+    assert merge_ceiling_nmi(FrameClustering("kmeans", ["audio"], 3), X, truth) is None
+    with pytest.raises(ValueError, match="sequences has 299 entries for 300 frames"):
+        FeatureSwitchingClustering(3).fit(X, sequences=truth[:-1])
+    with pytest.raises(ValueError, match="sequences must be integers, got float64"):
+        FeatureSwitchingClustering(3).fit(X, sequences=truth.astype(float))
+
+
 def test_visual_share_shows_which_modality_decides_eq3():
     """At 10x the audio's scale vision never decides the raw minimum; every scaling brings it back into play."""
     truth, feats = _scene_latents(visual_scale=10.0)

@@ -17,11 +17,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.spatial.distance import cdist
-from sklearn.base import BaseEstimator, ClusterMixin
+from sklearn.base import BaseEstimator, ClusterMixin, clone
 from sklearn.utils.validation import check_is_fitted
 
 from terrain.checks import is_finite_number, is_int
-from terrain.clustering._validation import as_features, check_positive_int_or_none
+from terrain.clustering._validation import as_features, as_labels, check_positive_int_or_none
 from terrain.clustering.affinity import SCALES, DistanceScale, combine_distances, standardise
 from terrain.clustering.agglomerative import LINKAGES, agglomerate, join_nearest
 from terrain.clustering.diagnostics import visual_share
@@ -254,8 +254,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     ----------
     labels_ : ndarray of shape (n_frames,)
         Pseudo label of every frame, 0..n_clusters_-1.
-    audio_labels_ : ndarray of shape (n_frames,)
-        Sequence-EM component of every frame (before flicker filtering; on the ``proposal`` latents).
+    audio_labels_ : ndarray of shape (n_frames,) or None
+        Sequence-EM component of every frame (before flicker filtering; on the ``proposal`` latents); None where
+        ``fit`` was given the sequences.
     sequence_ids_ : ndarray of shape (n_frames,)
         Sequence index of every frame, 0..n_sequences_-1 in time order.
     sequence_labels_ : ndarray of shape (n_sequences_,)
@@ -433,14 +434,23 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             return "auto"
         return self.components_per_cluster * self.n_clusters
 
-    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None) -> "FeatureSwitchingClustering":
+    def fit(self, X: Mapping[str, np.ndarray], y=None, recording_ids=None,
+            sequences=None) -> "FeatureSwitchingClustering":
         """``recording_ids`` (n_frames,): the drive of each frame, when a split holds several; sequences and the
-        lag shift then stay within each drive."""
+        lag shift then stay within each drive.
+
+        ``sequences`` (n_frames,) int: labels whose maximal runs (within each drive) are the sequences, in place
+        of the sequence EM's (eq. 1 is skipped and ``audio_labels_`` is None; every other step is as without):
+        with the ground truth, what the merge makes of pure sequences (the callback's ``merge_ceiling_nmi``)."""
         self._validate()
         za, visual, fallback = self._sides(X)
         _check_enough_frames(self.n_clusters, len(za))
         if recording_ids is not None and len(recording_ids) != len(za):
             raise ValueError(f"recording_ids has {len(recording_ids)} entries for {len(za)} frames")
+        if sequences is not None:
+            sequences = as_labels(sequences, "sequences")
+            if len(sequences) != len(za):
+                raise ValueError(f"sequences has {len(sequences)} entries for {len(za)} frames")
         blocks = recording_blocks(recording_ids, len(za))
         za, self.audio_keys_, self.audio_agreement_, self.audio_fallback_, audio_labels = self._audio_side(
             za, fallback)
@@ -457,13 +467,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                 warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
         warn_short_drives(blocks, self.lag_frames_, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
-        # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
-        proposer = za if self.proposal == "audio" else joined([za, visual[0]])
-        self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
-                                     self.max_clusters, self.n_init, self.max_em_frames)
-        smoothed = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
-                                   for b in blocks])
-        self.sequence_ids_ = sequence_ids(smoothed, recording_ids)
+        if sequences is None:
+            # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
+            proposer = za if self.proposal == "audio" else joined([za, visual[0]])
+            self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
+                                         self.max_clusters, self.n_init, self.max_em_frames)
+            sequences = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
+                                        for b in blocks])
+        else:
+            self.audio_labels_ = None
+        self.sequence_ids_ = sequence_ids(sequences, recording_ids)
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
         counts = np.bincount(self.sequence_ids_)
         # Reference set: every sequence, or the max_sequences longest (eq. 3 is an S x S matrix: memory bound).
@@ -561,6 +574,26 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         rows = self._distance.reference.copy()
         return (rows, *self._distance.parts(rows, rows))
 
+
+
+def merge_ceiling_nmi(model, X: Mapping[str, np.ndarray], labels_true, recording_ids=None) -> float | None:
+    """NMI (x100) of the merge alone: fitted ``model``'s eq. 3 and agglomerative step (a consensus's: its first
+    member's, which estimated the lag and the deciders) fitted again with the ground truth's maximal runs as the
+    sequences (``FeatureSwitchingClustering.fit(..., sequences=labels_true)``). Beside ``sequence_ceiling_nmi``
+    (the best any merge of the run's sequences can reach) it says which step loses: a low merge ceiling, that
+    eq. 3 joins or splits the terrains even given pure sequences. None for a clusterer without eq. 3. The
+    refit's warnings are the run's own, already given, and are not repeated."""
+    merger = getattr(model, "members_", [model])[0]
+    if not isinstance(merger, FeatureSwitchingClustering):
+        return None
+    check_is_fitted(merger, "sequence_labels_")
+    # what the fit resolved from the frames (not from its sequences) is applied as it was, not estimated again
+    resolved = dict(lag_frames=merger.lag_frames_, deciders=merger.deciders_, visual_keys=merger.visual_keys_,
+                    visual_selection="all", audio_keys=merger.audio_keys_, audio_fallback_keys=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        refit = clone(merger).set_params(**resolved).fit(X, recording_ids=recording_ids, sequences=labels_true)
+    return nmi(labels_true, refit.labels_)
 
 class FrameClustering(ClusterMixin, BaseEstimator):
     """Baselines: EM or K-means on each frame's latent features, of one modality or several concatenated.
