@@ -288,3 +288,29 @@ def test_unoriented_image_statistics_do_not_change_with_a_quarter_turn():
     assert not np.allclose(both[0], both[1])
     turned = unoriented(both)
     np.testing.assert_allclose(turned[0], turned[1], rtol=1e-5)
+
+
+def test_true_runs_scores_each_merge_rule_on_the_true_runs():
+    """bench/true_runs.py: the true runs are the sequences (A1 B C A2 B C). B and C sound alike but look apart, A's
+    two runs are a little apart in both: eq. 3's minimum joins B with C before A's runs, the mean and p = 2 keep the
+    three terrains. A negative power mean keeps a zero distance at 0, as the minimum does (not nan or 2^(1/p) x 0)."""
+    import true_runs
+
+    rng = np.random.default_rng(0)
+    order = ["A1", "B", "C", "A2", "B", "C"]
+    audio = {"A1": (0.0, 0.0), "A2": (0.5, 0.0), "B": (5.0, 0.0), "C": (5.1, 0.0)}
+    visual = {"A1": (0.0, 0.0), "A2": (0.5, 0.0), "B": (10.0, 0.0), "C": (20.0, 0.0)}
+    truth = np.repeat([{"A": 0, "B": 1, "C": 2}[r[0]] for r in order], 50)
+    noise = lambda: rng.normal(0, 0.01, (len(truth), 2))  # noqa: E731
+    features = {"audio": np.repeat([audio[r] for r in order], 50, axis=0) + noise(),
+                "visual": np.repeat([visual[r] for r in order], 50, axis=0) + noise()}
+    features["image_stats"] = features["visual"] + noise()
+    ids, da, dv = true_runs.true_run_sides(features, truth, 0, None)
+    assert ids.tolist() == np.repeat(np.arange(6), 50).tolist() and da.shape == dv.shape == (6, 6)
+    scores = true_runs.merge_scores(truth, ids, da, dv, 3)
+    assert scores["min"] < 70 and scores["p=1"] == pytest.approx(100.0) == scores["p=2"]
+    assert scores["audio"] < 70 and scores["visual"] == pytest.approx(100.0)  # each side alone
+    # two drives: a run continuing across the drive boundary is two runs
+    ids2, da2, _ = true_runs.true_run_sides(features, np.zeros(len(truth), int), 0, np.repeat([0, 1], 150))
+    assert ids2.max() == 1 and da2.shape == (2, 2)
+    assert true_runs.power_mean(np.array([0.0, 1.0]), np.array([2.0, 1.0]), -2.0).tolist() == [0.0, 1.0]
