@@ -280,3 +280,28 @@ def test_flicker_merging_stays_within_each_drive():
     assert len(set(model.sequence_ids_[:41]) & set(model.sequence_ids_[41:])) == 0
     with pytest.raises(ValueError, match=r"recording_ids has 10 entries for 82 frames"):
         model.fit(X, recording_ids=np.zeros(10, int))
+
+
+def test_a_consensus_tells_its_members_warnings_once_each_at_its_caller():
+    """Members that each find one sequence for three clusters warn alike: the user gets each distinct warning
+    once, at the line that fitted the consensus (a member's pointed into joblib's threads, and nine repeated it),
+    as is the consensus's own warning about its segments."""
+    import warnings
+
+    from terrain.clustering import ConsensusClustering
+
+    X, _ = _drives_with_a_lead((120,), lead=0)
+    consensus = ConsensusClustering(FeatureSwitchingClustering(n_sequence_components=1), n_clusters=3,
+                                    components_per_cluster=[1, 2], n_seeds=2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        consensus.fit(X)
+    told = [(w.filename, str(w.message)) for w in caught]
+    members = [t for t in told if t[1].startswith("only 1 sequences to merge")]
+    own = [t for t in told if t[1].startswith("only 1 consensus segments to merge")]
+    assert len(members) == 1 and len(own) == 1, told
+    assert members[0][0] == own[0][0] == __file__, told
+    with warnings.catch_warnings(record=True) as caught:  # the caller's filters still decide
+        warnings.simplefilter("ignore")
+        consensus.fit(X)
+    assert not caught
