@@ -314,3 +314,23 @@ def test_true_runs_scores_each_merge_rule_on_the_true_runs():
     ids2, da2, _ = true_runs.true_run_sides(features, np.zeros(len(truth), int), 0, np.repeat([0, 1], 150))
     assert ids2.max() == 1 and da2.shape == (2, 2)
     assert true_runs.power_mean(np.array([0.0, 1.0]), np.array([2.0, 1.0]), -2.0).tolist() == [0.0, 1.0]
+
+
+def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
+    """bench/heading_statistics.py: a quarter turn swaps the vertical and horizontal differences (stripes along the
+    rows change along the columns once turned), and only segments of one class and one look at two headings pair."""
+    from types import SimpleNamespace
+
+    import torch
+
+    import heading_statistics
+
+    stripes = torch.zeros(1, 3, 4, 4)
+    stripes[..., ::2] = 1.0  # change along the rows: horizontal differences 1, vertical 0
+    stats = heading_statistics.turned_statistics(stripes)
+    assert stats["seen"][0, 6:12].tolist() == [0.0] * 3 + [1.0] * 3
+    assert stats["turned"][0, 6:12].tolist() == [1.0] * 3 + [0.0] * 3
+    seg = lambda cls, look, heading: SimpleNamespace(cls=cls, look=look, heading_deg=heading)  # noqa: E731
+    route = SimpleNamespace(segments=[seg(0, 0, 0.0), seg(0, 0, 90.0), seg(0, 1, 90.0), seg(1, 0, 0.0),
+                                      seg(0, 0, 0.0)])
+    assert heading_statistics.heading_pairs(route) == [(0, 1), (1, 4)]
