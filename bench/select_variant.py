@@ -4,8 +4,8 @@
 
 For every run below the given directories (each with checkpoints/representation.ckpt and .hydra/config.yaml of
 an AudioVisualVAE experiment and its metrics.json), encodes the train split once and prints the NMI of each candidate in CANDIDATES,
-per run and averaged, with each fit's sequence ceiling and merge ceiling (terrain.clustering: the best any merge
-of its sequences can reach, and what its merge makes of the true runs). Use it on development scenes (e.g.
+per run and averaged, with each fit's sequence ceiling and true-run merge NMI (terrain.clustering: the best any
+merge of its sequences can reach, and what its merge makes of the true runs). Use it on development scenes (e.g.
 scene.synthetic.seed=1), not on the reported ones.
 """
 
@@ -18,8 +18,8 @@ import numpy as np
 import yaml
 
 from terrain.callbacks.pseudo_labels import drive_kwargs
-from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, merge_ceiling_nmi, nmi,
-                                sequence_ceiling_nmi)
+from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering, nmi, sequence_ceiling_nmi,
+                                true_run_merge_nmi)
 from terrain.report import _fmt as mean_sd
 
 from finished_runs import finished_runs  # bench/
@@ -193,7 +193,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
             scores[name].append(nmi(dm.labels("train"), fitted.labels_))
             scene.setdefault(name, []).append(scores[name][-1])
             ceiling = sequence_ceiling_nmi(dm.labels("train"), fitted.sequence_ids_)
-            merge_ceiling = merge_ceiling_nmi(fitted, candidate_features(params, features), dm.labels("train"),
+            true_run_merge = true_run_merge_nmi(fitted, candidate_features(params, features), dm.labels("train"),
                                               **drives)
             lags = sorted({m.lag_frames_ for m in getattr(fitted, "members_", [fitted])})  # a consensus: its members'
             structure = getattr(fitted, "structure_", {})
@@ -205,7 +205,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
             audio = (f", audio side {'+'.join(fitted.audio_keys_)} (agreement {fitted.audio_agreement_:.1f})"
                      if params.get("audio_fallback_keys") else "")
             largest = np.bincount(fitted.labels_).max() / len(fitted.labels_)  # a collapse shows here
-            row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, merge ceiling {merge_ceiling:.1f}, "
+            row.append(f"{scores[name][-1]:.1f} (ceiling {ceiling:.1f}, true-run merge {true_run_merge:.1f}, "
                        f"largest {largest:.2f}, "
                        f"visual {fitted.visual_share_:.2f}"
                        f"{f', lag {lags}' if params.get('lag_frames') == 'auto' else ''}{decided}"

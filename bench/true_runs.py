@@ -11,8 +11,8 @@ under each combination of the two distances: the power mean ((da^p + dv^p) / 2)^
 p = -inf is eq. 3's minimum, p = 1 the mean and p = 2 close to the paper's concatenation ("w/o feature
 switching"), and under each side's distance alone; then each column's mean over the runs.
 
-This merge is simpler than the estimator's (no share bound, no anchors, no gate): its p = -inf column is the
-logged `cluster/merge_ceiling_nmi` of `ours_plus` (terrain.clustering.merge_ceiling_nmi) where those do not bind.
+This merge is simpler than the estimator's (no share bound, no anchors, no gate): its min column is the logged
+`cluster/true_run_merge_nmi` of `ours_plus` (terrain.clustering.true_run_merge_nmi) where those do not bind.
 ``--pairs`` also prints both sides' distance matrices between the runs, each run named by its class and, on a
 synthetic scene, by the look and heading of the route segment that covers most of it: which modality calls two
 runs of different terrains alike. Ground truth only scores and names: a development tool for issue 8.

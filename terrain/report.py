@@ -47,7 +47,7 @@ CLUSTERINGS = {"kmeans": "K-means", "em": "EM", "vade": "VaDE"}
 # Each is (label, scale): the scale shows a share logged as 0..1 in percent, as the scores are.
 DIAGNOSTICS = {
     "sequence_ceiling_nmi": ("sequence ceiling (each sequence named by its majority terrain)", 1.0),
-    "merge_ceiling_nmi": ("merge ceiling (the merge given the true terrain runs as its sequences)", 1.0),
+    "true_run_merge_nmi": ("true-run merge (the merge given the true terrain runs as its sequences)", 1.0),
     "lag_ceiling_nmi": ("lag ceiling (the floor under the wheel, scored against the camera's labels)", 1.0),
     "member_nmi_min": ("consensus members' NMI, lowest", 1.0),
     "member_nmi_mean": ("consensus members' NMI, mean", 1.0),

@@ -30,9 +30,9 @@ def test_cluster_scores_labels_baselines_and_the_class_map():
     assert result.metrics["mapped_accuracy"] == pytest.approx(100.0) == result.metrics["purity"]
     assert result.cluster_to_majority_class() == hmap.majority_.tolist()
     assert result.metrics["largest_cluster_share"] == pytest.approx(0.5)
-    assert result.metrics["merge_ceiling_nmi"] == pytest.approx(100.0)  # the merge of the true runs, logged
+    assert result.metrics["true_run_merge_nmi"] == pytest.approx(100.0)  # the merge of the true runs, logged
     unlabelled = cluster(feats, FeatureSwitchingClustering(2, n_sequence_components=2), {}, None, 2)
-    assert unlabelled.class_map is None and "nmi" not in unlabelled.metrics and "merge_ceiling_nmi" not in unlabelled.metrics
+    assert unlabelled.class_map is None and not {"nmi", "true_run_merge_nmi"} & set(unlabelled.metrics)
     assert unlabelled.metrics["largest_cluster_share"] == pytest.approx(0.5)  # label-free: logged without truth
     # terrain 0 split in two clusters (sounds at 0 and 4), terrains 1 and 2 joined in one (both at 8): the
     # one-to-one map must name a terrain-0 cluster after another terrain, the majority map (purity) need not
@@ -118,7 +118,7 @@ def test_a_baseline_that_is_the_clustering_itself_is_not_fitted_again(monkeypatc
     feats = {"audio": rng.normal(truth[:, None] * 4.0, 0.3, (120, 2)), "visual": rng.normal(0, 1, (120, 3))}
     fits = []
     original = FeatureSwitchingClustering.fit
-    monkeypatch.setattr(FeatureSwitchingClustering, "fit",  # not counted: merge_ceiling_nmi's refit on the true runs
+    monkeypatch.setattr(FeatureSwitchingClustering, "fit",  # not counted: true_run_merge_nmi's refit
                         lambda self, *a, **kw: (kw.get("sequences") is None and fits.append(self))
                         or original(self, *a, **kw))
     own = FeatureSwitchingClustering(None, scale="rank", components_per_cluster=2, visual_keys=("visual",),

@@ -46,14 +46,14 @@ def _or_trap_scene():
     return truth, X
 
 
-def test_merge_ceiling_is_the_merge_of_the_true_runs():
-    """fit(sequences=truth) takes the truth's runs as the sequences (no EM); merge_ceiling_nmi scores that merge,
+def test_true_run_merge_is_the_merge_of_the_true_runs():
+    """fit(sequences=truth) takes the truth's runs as the sequences (no EM); true_run_merge_nmi scores that merge,
     so a merge rule that joins two terrains even given pure sequences (eq. 3's minimum on a scene where each
     modality confuses another pair) shows below 100 while the concatenation's is 100. A consensus is scored by its
     first member's merge; a clusterer without eq. 3 has none."""
     from sklearn.exceptions import NotFittedError
 
-    from terrain.clustering import ConsensusClustering, FrameClustering, merge_ceiling_nmi, sequence_ids
+    from terrain.clustering import ConsensusClustering, FrameClustering, sequence_ids, true_run_merge_nmi
 
     truth, X = _or_trap_scene()
     switching = FeatureSwitchingClustering(3, components_per_cluster=5).fit(X, sequences=truth)
@@ -61,12 +61,12 @@ def test_merge_ceiling_is_the_merge_of_the_true_runs():
     assert switching.sequence_ids_.tolist() == sequence_ids(truth).tolist() == np.repeat(np.arange(6), 50).tolist()
     runs = switching.sequence_labels_
     assert runs[1] == runs[2] == runs[4] == runs[5] and len({runs[0], runs[3], runs[1]}) == 3  # B+C; A split
-    ceiling = merge_ceiling_nmi(FeatureSwitchingClustering(3, components_per_cluster=5).fit(X), X, truth)
-    assert ceiling == pytest.approx(nmi(truth, switching.labels_)) and ceiling < 70  # 64.7
+    merged = true_run_merge_nmi(FeatureSwitchingClustering(3, components_per_cluster=5).fit(X), X, truth)
+    assert merged == pytest.approx(nmi(truth, switching.labels_)) and merged < 70  # 64.7
     concat = FeatureSwitchingClustering(3, switching=False, components_per_cluster=5).fit(X)
-    assert merge_ceiling_nmi(concat, X, truth) == pytest.approx(100.0)
+    assert true_run_merge_nmi(concat, X, truth) == pytest.approx(100.0)
     with pytest.raises(NotFittedError):
-        merge_ceiling_nmi(FeatureSwitchingClustering(3), X, truth)
+        true_run_merge_nmi(FeatureSwitchingClustering(3), X, truth)
     # per drive: a run that continues across two drives is two sequences
     drives = np.repeat([0, 1], 150)
     with pytest.warns(UserWarning, match="only 2 sequences to merge into n_clusters=3"):
@@ -74,8 +74,8 @@ def test_merge_ceiling_is_the_merge_of_the_true_runs():
     assert per_drive.n_sequences_ == 2
     consensus = ConsensusClustering(FeatureSwitchingClustering(switching=False), n_clusters=3,
                                     components_per_cluster=[1, 2], n_seeds=1).fit(X)
-    assert merge_ceiling_nmi(consensus, X, truth) == pytest.approx(100.0)
-    assert merge_ceiling_nmi(FrameClustering("kmeans", ["audio"], 3), X, truth) is None
+    assert true_run_merge_nmi(consensus, X, truth) == pytest.approx(100.0)
+    assert true_run_merge_nmi(FrameClustering("kmeans", ["audio"], 3), X, truth) is None
     with pytest.raises(ValueError, match="sequences has 299 entries for 300 frames"):
         FeatureSwitchingClustering(3).fit(X, sequences=truth[:-1])
     with pytest.raises(ValueError, match="sequences must be integers, got float64"):

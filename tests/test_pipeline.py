@@ -309,7 +309,7 @@ def test_classifier_schedule_spans_the_whole_fit_and_steps_per_batch():
 def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, capsys):
     """The bench/ scripts that RESULTS' tables come from read a finished run as it ran: re-encoding its train split
     and fitting the shipped `ours` (select_variant's "median x4", merge_diagnose's run clustering) gives the NMI,
-    sequence ceiling and merge ceiling the run logged (a wrong split, config or checkpoint in
+    sequence ceiling and true-run merge NMI the run logged (a wrong split, config or checkpoint in
     bench/finished_runs.py, or a candidate drifting from conf/clustering/ours.yaml, shows here), and merge_diagnose's `ours_plus` gives the logged consensus
     and, as its members' mean, lag_diagnose's. latent_factors and lag_diagnose are otherwise only run through:
     shares in range, and the true lag of the run's own scene and split. A lag estimate refused at the search bound
@@ -324,8 +324,8 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     nmi_, ceiling = map(float, re.search(r"median x4 ([\d.]+) \(ceiling ([\d.]+)", line).groups())
     assert nmi_ == pytest.approx(logged["nmi"], abs=0.051)
     assert ceiling == pytest.approx(logged["sequence_ceiling_nmi"], abs=0.051)
-    merge_ceiling = float(re.search(r"median x4 [\d.]+ \(.*?merge ceiling ([\d.]+)", line).group(1))
-    assert merge_ceiling == pytest.approx(logged["merge_ceiling_nmi"], abs=0.051)
+    true_run_merge = float(re.search(r"median x4 [\d.]+ \(.*?true-run merge ([\d.]+)", line).group(1))
+    assert true_run_merge == pytest.approx(logged["true_run_merge_nmi"], abs=0.051)
 
     importlib.import_module("merge_diagnose").main([str(run)], "run")
     diagnosed = json.loads(capsys.readouterr().out.splitlines()[0])

@@ -25,7 +25,7 @@ from sklearn.base import clone
 from threadpoolctl import threadpool_limits
 
 from terrain.callbacks.figures import timeline_figure
-from terrain.clustering import HungarianMap, merge_ceiling_nmi, merge_errors, nmi, sequence_ceiling_nmi
+from terrain.clustering import HungarianMap, merge_errors, nmi, sequence_ceiling_nmi, true_run_merge_nmi
 from terrain.inference import map_batches
 from terrain.io import atomic_path
 from terrain.log import RankedLogger
@@ -145,8 +145,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
     Besides the NMIs, ``metrics`` holds the diagnostics that say why the labels are what they are: the share of
     the frames in the largest cluster (``largest_cluster_share``; needs no labels), the share of
     sequence pairs that vision decides in eq. 3 (``switch_visual_share``), the best NMI any merge of the sequences
-    could reach (``sequence_ceiling_nmi``), what the merge makes of the ground truth's runs as sequences
-    (``merge_ceiling_nmi``: terrain.clustering.merge_ceiling_nmi), the merge's wrong pairs and which modality decided them
+    could reach (``sequence_ceiling_nmi``), what the merge makes of the ground truth's runs as its sequences
+    (``true_run_merge_nmi``: terrain.clustering.true_run_merge_nmi), the merge's wrong pairs and which modality
+    decided them
     (``wrong_merge_pairs``, ``wrong_merge_visual_share``, ``wrong_split_*``: terrain.clustering.merge_errors), the
     applied camera-wheel lag, each modality's label-free cluster structure where it chose which modalities decide
     eq. 3 (``structure_audio``, ``structure_visual``), each candidate visual side's agreement with the audio
@@ -230,9 +231,9 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                            member_nmi_max=float(np.max(member_nmi)))
         if result.sequence_ids is not None:
             metrics["sequence_ceiling_nmi"] = sequence_ceiling_nmi(truth, result.sequence_ids)
-        merge_ceiling = merge_ceiling_nmi(model, features, truth, recording_ids)
-        if merge_ceiling is not None:
-            metrics["merge_ceiling_nmi"] = merge_ceiling
+        merged = true_run_merge_nmi(model, features, truth, recording_ids)
+        if merged is not None:
+            metrics["true_run_merge_nmi"] = merged
         if hasattr(model, "reference_distances"):  # which modality decided the merge's wrong pairs
             sequences, audio, visual = model.reference_distances()
             errors = merge_errors(truth, model.sequence_ids_, model.sequence_labels_, audio, visual, sequences)

@@ -10,7 +10,7 @@ from terrain.clustering.agglomerative import agglomerate, weighted_silhouette
 from terrain.clustering.consensus import ConsensusClustering
 from terrain.clustering.diagnostics import merge_errors, sequence_ceiling_nmi, visual_share
 from terrain.clustering.estimators import (FeatureSwitchingClustering, FrameClustering, PosteriorArgmax,
-                                          merge_ceiling_nmi)
+                                          true_run_merge_nmi)
 from terrain.clustering.lag import LagEstimate, estimate_lag, shift_earlier
 from terrain.clustering.metrics import HungarianMap, nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
@@ -22,6 +22,6 @@ __all__ = [
     "ConsensusClustering", "FeatureSwitchingClustering", "FrameClustering", "PosteriorArgmax", "HungarianMap",
     "nmi", "fit_gmm",
     "fit_kmeans", "merge_short_sequences", "sequence_bounds", "sequence_ids", "sequence_means", "sequence_ceiling_nmi",
-    "merge_ceiling_nmi", "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier", "cluster_structure",
-    "deciders_by_structure",
+    "true_run_merge_nmi", "visual_share", "merge_errors", "LagEstimate", "estimate_lag", "shift_earlier",
+    "cluster_structure", "deciders_by_structure",
 ]

@@ -2,8 +2,8 @@
 
 * ``sequence_ceiling_nmi``: the best NMI any merge of the audio sequences can reach (each sequence labelled by its
   majority class). A low ceiling means the errors come from sequence proposal, not from the merge (eq. 3).
-* ``merge_ceiling_nmi`` (terrain.clustering.estimators, as it refits the clusterer): what the merge makes of pure
-  sequences (the ground truth's runs). Below the run's NMI's sequence ceiling, eq. 3 itself joins or splits terrains.
+* ``true_run_merge_nmi`` (terrain.clustering.estimators, as it refits the clusterer): what the merge makes of pure
+  sequences (the ground truth's runs). Low, and eq. 3 itself joins or splits terrains, whatever the sequences.
 * ``visual_share``: the share of sequence pairs whose eq. 3 distance is the visual one. Near 0 or 1, feature
   switching has degenerated into one modality.
 * ``merge_errors``: which pairs of sequences the merge gets wrong (different terrain in one cluster, one terrain in

@@ -441,7 +441,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
 
         ``sequences`` (n_frames,) int: labels whose maximal runs (within each drive) are the sequences, in place
         of the sequence EM's (eq. 1 is skipped and ``audio_labels_`` is None; every other step is as without):
-        with the ground truth, what the merge makes of pure sequences (the callback's ``merge_ceiling_nmi``)."""
+        with the ground truth, what the merge makes of pure sequences (the callback's ``true_run_merge_nmi``)."""
         self._validate()
         za, visual, fallback = self._sides(X)
         _check_enough_frames(self.n_clusters, len(za))
@@ -576,13 +576,14 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
 
 
 
-def merge_ceiling_nmi(model, X: Mapping[str, np.ndarray], labels_true, recording_ids=None) -> float | None:
+def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recording_ids=None) -> float | None:
     """NMI (x100) of the merge alone: fitted ``model``'s eq. 3 and agglomerative step (a consensus's: its first
     member's, which estimated the lag and the deciders) fitted again with the ground truth's maximal runs as the
     sequences (``FeatureSwitchingClustering.fit(..., sequences=labels_true)``). Beside ``sequence_ceiling_nmi``
-    (the best any merge of the run's sequences can reach) it says which step loses: a low merge ceiling, that
-    eq. 3 joins or splits the terrains even given pure sequences. None for a clusterer without eq. 3. The
-    refit's warnings are the run's own, already given, and are not repeated."""
+    (the best any merge of the run's sequences can reach) it says which step loses: low, and eq. 3 joins or
+    splits terrains even given pure sequences. It is no bound on the run's NMI: a true run holds every look and
+    heading of its stretch, and the run's own sequences, split finer, can merge better. None for a clusterer
+    without eq. 3. The refit's warnings are the run's own, already given, and are not repeated."""
     merger = getattr(model, "members_", [model])[0]
     if not isinstance(merger, FeatureSwitchingClustering):
         return None
@@ -594,6 +595,7 @@ def merge_ceiling_nmi(model, X: Mapping[str, np.ndarray], labels_true, recording
         warnings.simplefilter("ignore")
         refit = clone(merger).set_params(**resolved).fit(X, recording_ids=recording_ids, sequences=labels_true)
     return nmi(labels_true, refit.labels_)
+
 
 class FrameClustering(ClusterMixin, BaseEstimator):
     """Baselines: EM or K-means on each frame's latent features, of one modality or several concatenated.
