@@ -69,8 +69,9 @@ def segment_errors(route: Route, truth: np.ndarray, labels: np.ndarray,
         bad = at & wrong
         if not bad.any():
             continue
-        # the route's class, not the first frame's label: at a boundary the written label can be the
-        # neighbour's by a frame
+        # the route's class, not the first frame's label: the written label is the segment drawn at the image
+        # centre, whose boundary is slanted and ragged (terrain/synthetic/looks.py), so at a boundary it can be
+        # the neighbour's by a frame (21 of 56,700 frames of the paper runs, none further than one frame away)
         if named[max(counts, key=counts.get)] != route.segments[s].cls:
             whole.append((int(s), int(bad.sum())))
         else:
