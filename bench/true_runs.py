@@ -11,8 +11,9 @@ under each combination of the two distances: the power mean ((da^p + dv^p) / 2)^
 p = -inf is eq. 3's minimum, p = 1 the mean and p = 2 close to the paper's concatenation ("w/o feature
 switching"), and under each side's distance alone; then each column's mean over the runs.
 
-This merge is simpler than the estimator's (no share bound, no anchors, no gate): its min column is the logged
-`cluster/true_run_merge_nmi` of `ours_plus` (terrain.clustering.true_run_merge_nmi) where those do not bind.
+This merge is simpler than the estimator's (no share bound, no gate, and the visual side as `ours_plus`'s members
+read it without its audio fallback): its min column is the logged `cluster/true_run_merge_nmi` of `ours_plus`
+(terrain.clustering.true_run_merge_nmi) where those do not bind, and lets the rule be varied.
 ``--pairs`` also prints both sides' distance matrices between the runs, each run named by its class and, on a
 synthetic scene, by the look and heading of the route segment that covers most of it: which modality calls two
 runs of different terrains alike. Ground truth only scores and names: a development tool for issue 8.
@@ -25,9 +26,9 @@ import statistics
 
 import numpy as np
 from scipy.cluster.hierarchy import cut_tree, linkage
-from scipy.spatial.distance import cdist, squareform
+from scipy.spatial.distance import squareform
 
-from terrain.clustering import nmi, sequence_ids, sequence_means, shift_earlier
+from terrain.clustering import nmi, pairwise_distances, sequence_ids, sequence_means, shift_earlier
 from terrain.clustering.estimators import joined
 from terrain.clustering.sequences import recording_blocks
 from terrain.synthetic import split_route
@@ -54,12 +55,6 @@ def power_mean(da: np.ndarray, dv: np.ndarray, p: float) -> np.ndarray:
     return ((da ** p + dv ** p) / 2) ** (1 / p)
 
 
-def median_scaled(means: np.ndarray) -> np.ndarray:
-    d = cdist(means, means)
-    off = d[~np.eye(len(d), dtype=bool)]
-    return d / np.median(off) if off.size and np.median(off) > 0 else d
-
-
 def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
                    recording_ids: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The runs' ids per frame and the two sides' median-scaled distance matrices between the runs."""
@@ -67,7 +62,8 @@ def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
     za = np.concatenate([shift_earlier(features["audio"][b], lag) for b in blocks])
     zv = joined([features["visual"], features["image_stats"]])
     ids = sequence_ids(truth, recording_ids)
-    return ids, median_scaled(sequence_means(za, ids)), median_scaled(sequence_means(zv, ids))
+    return (ids, pairwise_distances(sequence_means(za, ids), "median"),
+            pairwise_distances(sequence_means(zv, ids), "median"))
 
 
 def rule_name(p: float) -> str:

@@ -69,7 +69,8 @@ def test_true_run_merge_is_the_merge_of_the_true_runs():
         true_run_merge_nmi(FeatureSwitchingClustering(3), X, truth)
     # per drive: a run that continues across two drives is two sequences
     drives = np.repeat([0, 1], 150)
-    with pytest.warns(UserWarning, match="only 2 sequences to merge into n_clusters=3"):
+    too_few = r"only 2 sequences to merge into n_clusters=3: .*\(the given sequences are too few\)"
+    with pytest.warns(UserWarning, match=too_few):
         per_drive = FeatureSwitchingClustering(3).fit(X, recording_ids=drives, sequences=np.zeros(300, int))
     assert per_drive.n_sequences_ == 2
     consensus = ConsensusClustering(FeatureSwitchingClustering(switching=False), n_clusters=3,

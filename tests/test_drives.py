@@ -282,10 +282,10 @@ def test_flicker_merging_stays_within_each_drive():
         model.fit(X, recording_ids=np.zeros(10, int))
 
 
-def test_a_consensus_tells_its_members_warnings_once_each_at_its_caller():
-    """Members that each find one sequence for three clusters warn alike: the user gets each distinct warning
-    once, at the line that fitted the consensus (a member's pointed into joblib's threads, and nine repeated it),
-    as is the consensus's own warning about its segments."""
+
+def test_a_consensus_warns_of_too_few_segments_at_its_caller():
+    """The consensus's own warning (its members found one sequence each for three clusters) points at the line
+    that fitted it, not into consensus.py."""
     import warnings
 
     from terrain.clustering import ConsensusClustering
@@ -296,12 +296,5 @@ def test_a_consensus_tells_its_members_warnings_once_each_at_its_caller():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         consensus.fit(X)
-    told = [(w.filename, str(w.message)) for w in caught]
-    members = [t for t in told if t[1].startswith("only 1 sequences to merge")]
-    own = [t for t in told if t[1].startswith("only 1 consensus segments to merge")]
-    assert len(members) == 1 and len(own) == 1, told
-    assert members[0][0] == own[0][0] == __file__, told
-    with warnings.catch_warnings(record=True) as caught:  # the caller's filters still decide
-        warnings.simplefilter("ignore")
-        consensus.fit(X)
-    assert not caught
+    own = [(w.filename, str(w.message)) for w in caught if "consensus segments to merge" in str(w.message)]
+    assert [name for name, _ in own] == [__file__], own

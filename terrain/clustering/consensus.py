@@ -15,7 +15,6 @@ terrains. Nothing in it looks at labels.
 from __future__ import annotations
 
 import itertools
-import re
 import warnings
 from typing import Mapping
 
@@ -145,10 +144,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                    for i, (per, seed) in enumerate(settings)]
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
         # once around all of them (a member's own limit would restore the count while another still runs)
-        # the members' warnings are recorded and told once each below, at the caller (from the threads they would
-        # point into joblib, and nine members repeat them)
-        with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        # one warning of short drives, from here below, not one per member
+        with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=SHORT_DRIVES_WARNING)
             first = []
             params = members[0].get_params()
             chooses_visual = params.get("visual_selection", "all") != "all" and len(params.get("visual_keys", ())) > 1
@@ -167,11 +165,6 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                 members = [m.set_params(**resolved) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
                 delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
-        # each distinct one once, under the filters in force at the caller; the short-drive warning is the
-        # consensus's own (below), with the lag its members applied
-        for message in {str(w.message): w.message for w in caught
-                        if not re.match(SHORT_DRIVES_WARNING, str(w.message))}.values():
-            warnings.warn(message, stacklevel=2)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         n_frames = len(self.members_[0].labels_)
         warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
@@ -184,11 +177,11 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.audio_keys_ = tuple(getattr(self.members_[0], "audio_keys_", ()))
         self.audio_agreement_ = float(getattr(self.members_[0], "audio_agreement_", float("nan")))
         self.audio_fallback_ = bool(getattr(self.members_[0], "audio_fallback_", False))
-        return self._combine(recording_ids, stacklevel=2)
+        return self._combine(recording_ids, stacklevel=3)
 
-    def _combine(self, recording_ids=None, stacklevel: int = 1) -> "ConsensusClustering":
-        """The consensus of the fitted members (evidence accumulation; the module docstring). ``stacklevel``:
-        where its warning points, 1 = the caller of _combine (fit passes 2: the caller of fit)."""
+    def _combine(self, recording_ids=None, stacklevel: int = 2) -> "ConsensusClustering":
+        """The consensus of the fitted members (evidence accumulation; the module docstring). ``stacklevel``: of
+        its warning, as warnings.warn counts it here (2: the caller of _combine; fit passes 3: the caller of fit)."""
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
@@ -204,7 +197,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         if self.n_clusters != "auto" and len(counts) < self.n_clusters:
             warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {len(counts)} clusters (the members found too few sequences; raise "
-                          "components_per_cluster)", UserWarning, stacklevel=stacklevel + 1)
+                          "components_per_cluster)", UserWarning, stacklevel=stacklevel)
 
         def disagreement(rows: np.ndarray) -> np.ndarray:
             return (votes[rows, None, :] != votes[None, reference, :]).mean(axis=2)

@@ -467,6 +467,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                 warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
         warn_short_drives(blocks, self.lag_frames_, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
+        given = sequences
         if sequences is None:
             # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
             proposer = za if self.proposal == "audio" else joined([za, visual[0]])
@@ -488,9 +489,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if anchors.sum() < 2:  # too few long sequences: every reference sequence is an anchor
             anchors = reference.copy()
         if self.n_clusters != "auto" and anchors.sum() < self.n_clusters:
+            why = ("the audio EM found too few sequences; raise components_per_cluster" if given is None
+                   else "the given sequences are too few")
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
-                          f"pseudo labels have {int(anchors.sum())} clusters (the audio EM found too few sequences; "
-                          "raise components_per_cluster)", UserWarning, stacklevel=2)
+                          f"pseudo labels have {int(anchors.sum())} clusters ({why})", UserWarning, stacklevel=2)
         self.deciders_, self.structure_ = self._resolve_deciders(za, zv)
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
                                      self.switching, self.deciders_)
@@ -583,12 +585,14 @@ def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recordin
     (the best any merge of the run's sequences can reach) it says which step loses: low, and eq. 3 joins or
     splits terrains even given pure sequences. It is no bound on the run's NMI: a true run holds every look and
     heading of its stretch, and the run's own sequences, split finer, can merge better. None for a clusterer
-    without eq. 3. The refit's warnings are the run's own, already given, and are not repeated."""
+    without eq. 3. The refit's warnings are not shown: it is a diagnostic (fewer true runs than clusters, say,
+    would warn of a shortfall of the run's own fit that it does not have)."""
     merger = getattr(model, "members_", [model])[0]
     if not isinstance(merger, FeatureSwitchingClustering):
         return None
     check_is_fitted(merger, "sequence_labels_")
-    # what the fit resolved from the frames (not from its sequences) is applied as it was, not estimated again
+    # what the fit resolved from the frames (not from its sequences) is applied as it was: estimating it again
+    # (seeded, from the same frames) would give the same, only slower
     resolved = dict(lag_frames=merger.lag_frames_, deciders=merger.deciders_, visual_keys=merger.visual_keys_,
                     visual_selection="all", audio_keys=merger.audio_keys_, audio_fallback_keys=None)
     with warnings.catch_warnings():
