@@ -298,3 +298,36 @@ def test_a_consensus_warns_of_too_few_segments_at_its_caller():
         consensus.fit(X)
     own = [(w.filename, str(w.message)) for w in caught if "consensus segments to merge" in str(w.message)]
     assert [name for name, _ in own] == [__file__], own
+
+
+def test_short_drive_warnings_are_silenced_in_one_thread_only():
+    """A consensus silences its members' short-drive warnings in the threads they run in, not process-wide (it may
+    itself be fitted in a baseline thread while other fits warn): another thread still warns meanwhile, and the
+    silenced thread warns again after the block."""
+    import threading
+    import warnings
+
+    from terrain.clustering.lag import short_drive_warnings_silenced, warn_short_drives
+
+    def warned() -> int:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warn_short_drives([slice(0, 10)], lag=10)
+        return len(caught)
+
+    inside, other = [], []
+    entered, done = threading.Event(), threading.Event()
+
+    def silenced():  # the two threads take turns: no two catch_warnings blocks overlap
+        with short_drive_warnings_silenced():
+            inside.append(warned())
+            entered.set()
+            done.wait(5)
+
+    worker = threading.Thread(target=silenced)
+    worker.start()
+    entered.wait(5)
+    other.append(warned())  # this thread, while the worker is inside the block
+    done.set()
+    worker.join()
+    assert inside == [0] and other == [1] and warned() == 1

@@ -26,7 +26,7 @@ from threadpoolctl import threadpool_limits
 from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
-from terrain.clustering.lag import SHORT_DRIVES_WARNING, warn_short_drives
+from terrain.clustering.lag import short_drive_warnings_silenced, warn_short_drives
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import recording_blocks, sequence_ids
 
@@ -143,10 +143,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                                                     random_state=self.random_state + (i if fixed_size else seed))
                    for i, (per, seed) in enumerate(settings)]
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
-        # once around all of them (a member's own limit would restore the count while another still runs)
-        # one warning of short drives, from here below, not one per member
-        with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=SHORT_DRIVES_WARNING)
+        # once around all of them (a member's own limit would restore the count while another still runs). One
+        # warning of short drives, from here below, not one per member (_fit_member)
+        with threadpool_limits(limits=1, user_api="blas"):
             first = []
             params = members[0].get_params()
             chooses_visual = params.get("visual_selection", "all") != "all" and len(params.get("visual_keys", ())) > 1
@@ -155,7 +154,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                 # the camera-wheel lag is the platform's, and which modality (and audio and visual descriptor) has
                 # terrain structure the data's, not settings to vary: the first member estimates them, the others
                 # apply its estimates (one estimate, not one per seed)
-                first = [members[0].fit(X, recording_ids=recording_ids)]
+                first = [_fit_member(members[0], X, recording_ids)]
                 resolved = {key: getattr(first[0], f"{key}_") for key in ("lag_frames", "deciders", "visual_keys")
                             if key in params}
                 if "visual_selection" in params:
@@ -164,7 +163,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                     resolved.update(audio_keys=first[0].audio_keys_, audio_fallback_keys=None)
                 members = [m.set_params(**resolved) for m in members[1:]]
             self.members_ = first + Parallel(n_jobs=self.n_jobs, prefer="threads")(
-                delayed(member.fit)(X, recording_ids=recording_ids) for member in members)
+                delayed(_fit_member)(member, X, recording_ids) for member in members)
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         n_frames = len(self.members_[0].labels_)
         warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
@@ -223,3 +222,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.member_agreement_ = float(np.mean([nmi(a.labels_, b.labels_)
                                                 for a, b in itertools.combinations(self.members_, 2)]))
         return self
+
+
+def _fit_member(member, X: Mapping[str, np.ndarray], recording_ids):
+    """One member's fit, without its short-drive warning (in the thread it runs in; the consensus warns once)."""
+    with short_drive_warnings_silenced():
+        return member.fit(X, recording_ids=recording_ids)
