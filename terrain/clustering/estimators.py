@@ -595,6 +595,7 @@ def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recordin
     # (seeded, from the same frames) would give the same, only slower
     resolved = dict(lag_frames=merger.lag_frames_, deciders=merger.deciders_, visual_keys=merger.visual_keys_,
                     visual_selection="all", audio_keys=merger.audio_keys_, audio_fallback_keys=None)
+    # catch_warnings is process-wide: the callback calls this after its threads (the baselines) are done
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         refit = clone(merger).set_params(**resolved).fit(X, recording_ids=recording_ids, sequences=labels_true)
