@@ -284,8 +284,9 @@ def test_flicker_merging_stays_within_each_drive():
 
 
 def test_a_consensus_warns_of_too_few_segments_at_its_caller():
-    """The consensus's own warning (its members found one sequence each for three clusters) points at the line
-    that fitted it, not into consensus.py."""
+    """Members that each found one sequence for three clusters: the consensus warns once for them and once of its
+    own segments, both at the line that fitted it (each member warned from joblib's threads; the consensus's own
+    warning pointed into consensus.py)."""
     import warnings
 
     from terrain.clustering import ConsensusClustering
@@ -296,18 +297,24 @@ def test_a_consensus_warns_of_too_few_segments_at_its_caller():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         consensus.fit(X)
-    own = [(w.filename, str(w.message)) for w in caught if "consensus segments to merge" in str(w.message)]
-    assert [name for name, _ in own] == [__file__], own
+    told = [(w.filename, str(w.message)) for w in caught]
+    own = [name for name, message in told if "consensus segments to merge" in message]
+    members = [(name, text) for name, text in told if "sequences to merge" in text and "consensus" not in text]
+    assert own == [__file__], told
+    assert members == [(__file__, "4 of 4 fits had only 1 sequences to merge into n_clusters=3: their labels "
+                                  "have fewer clusters (the audio EM found too few sequences; raise "
+                                  "components_per_cluster)")]
 
 
-def test_short_drive_warnings_are_silenced_in_one_thread_only():
+def test_a_members_warnings_are_silenced_in_its_thread_only():
     """A consensus silences its members' short-drive warnings in the threads they run in, not process-wide (it may
     itself be fitted in a baseline thread while other fits warn): another thread still warns meanwhile, and the
     silenced thread warns again after the block."""
     import threading
     import warnings
 
-    from terrain.clustering.lag import short_drive_warnings_silenced, warn_short_drives
+    from terrain.clustering.lag import warn_short_drives
+    from terrain.clustering.quiet import as_member
 
     def warned() -> int:
         with warnings.catch_warnings(record=True) as caught:
@@ -319,7 +326,7 @@ def test_short_drive_warnings_are_silenced_in_one_thread_only():
     entered, done = threading.Event(), threading.Event()
 
     def silenced():  # the two threads take turns: no two catch_warnings blocks overlap
-        with short_drive_warnings_silenced():
+        with as_member():
             inside.append(warned())
             entered.set()
             done.wait(5)

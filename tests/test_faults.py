@@ -204,10 +204,16 @@ def test_fewer_sequences_than_clusters_is_warned():
     assert model.n_clusters_ == 2
     consensus = ConsensusClustering(FeatureSwitchingClustering(components_per_cluster=1, n_sequence_components=2),
                                     n_clusters=4, components_per_cluster=[1], n_seeds=2)
-    with pytest.warns(UserWarning, match=r"only 2 consensus segments to merge into n_clusters=4: the pseudo labels "
-                                         r"have 2 clusters"):
+    with pytest.warns(UserWarning) as told:
         consensus.fit(X)
     assert consensus.n_clusters_ == 2
+    messages = [str(w.message) for w in told]
+    assert any(m.startswith("only 2 consensus segments to merge into n_clusters=4: the pseudo labels have 2 clusters")
+               for m in messages), messages
+    # its members' shortfall once, from the consensus (each member's own warning would be one per fit)
+    assert [m for m in messages if "sequences to merge" in m and "consensus" not in m] == [
+        "2 of 2 fits had only 2 sequences to merge into n_clusters=4: their labels have fewer clusters (the audio EM "
+        "found too few sequences; raise components_per_cluster)"], messages
 
 
 @pytest.mark.parametrize("key, value, message", [

@@ -26,7 +26,8 @@ from threadpoolctl import threadpool_limits
 from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
-from terrain.clustering.lag import short_drive_warnings_silenced, warn_short_drives
+from terrain.clustering.lag import warn_short_drives
+from terrain.clustering.quiet import as_member
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import recording_blocks, sequence_ids
 
@@ -143,8 +144,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                                                     random_state=self.random_state + (i if fixed_size else seed))
                    for i, (per, seed) in enumerate(settings)]
         # threads: the members' time is in BLAS and scipy loops that release the GIL; one BLAS thread each, set
-        # once around all of them (a member's own limit would restore the count while another still runs). One
-        # warning of short drives, from here below, not one per member (_fit_member)
+        # once around all of them (a member's own limit would restore the count while another still runs). The
+        # members' warnings of short drives and of too few sequences come once, from here below (_fit_member)
         with threadpool_limits(limits=1, user_api="blas"):
             first = []
             params = members[0].get_params()
@@ -167,6 +168,13 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         self.lag_frames_ = getattr(self.members_[0], "lag_frames_", 0)
         n_frames = len(self.members_[0].labels_)
         warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
+        few = [m.n_merged_sequences_ for m in self.members_ if self.n_clusters != "auto"
+               and getattr(m, "n_merged_sequences_", self.n_clusters) < self.n_clusters]
+        if few:
+            counts = f"{min(few)}" if min(few) == max(few) else f"{min(few)}-{max(few)}"
+            warnings.warn(f"{len(few)} of {len(self.members_)} fits had only {counts} sequences to merge into "
+                          f"n_clusters={self.n_clusters}: their labels have fewer clusters (the audio EM found too "
+                          "few sequences; raise components_per_cluster)", UserWarning, stacklevel=2)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
@@ -225,6 +233,6 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
 
 def _fit_member(member, X: Mapping[str, np.ndarray], recording_ids):
-    """One member's fit, without its short-drive warning (in the thread it runs in; the consensus warns once)."""
-    with short_drive_warnings_silenced():
+    """One member's fit, without the warnings the consensus gives once for all members (in its own thread)."""
+    with as_member():
         return member.fit(X, recording_ids=recording_ids)

@@ -30,6 +30,7 @@ from terrain.clustering.lag import (LagEstimate, agreement_curve, estimate_lag, 
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.metrics import nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
+from terrain.clustering.quiet import fitting_as_member
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
 LATENT_KEYS = ("audio", "visual")
@@ -263,6 +264,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         Cluster of every sequence.
     n_sequences_ : int
         Number of sequences.
+    n_merged_sequences_ : int
+        The sequences that entered the agglomerative step (the reference's anchors); below ``n_clusters``, the
+        labels have fewer clusters (with a warning, or from a consensus once for its members).
     n_clusters_ : int
         Number of clusters found.
     visual_share_ : float
@@ -488,7 +492,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         anchors = reference & (counts >= self.anchor_frames)
         if anchors.sum() < 2:  # too few long sequences: every reference sequence is an anchor
             anchors = reference.copy()
-        if self.n_clusters != "auto" and anchors.sum() < self.n_clusters:
+        self.n_merged_sequences_ = int(anchors.sum())
+        if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not fitting_as_member():
             why = ("the audio EM found too few sequences; raise components_per_cluster" if given is None
                    else "the given sequences are too few")
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "

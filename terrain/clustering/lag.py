@@ -10,10 +10,7 @@ bound is no estimate (the agreement still rises there): it is reported as 0, wit
 
 from __future__ import annotations
 
-import contextlib
-import threading
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +19,7 @@ from sklearn.cluster import KMeans
 from terrain.checks import is_int
 from terrain.clustering._validation import as_features
 from terrain.clustering.metrics import nmi
+from terrain.clustering.quiet import fitting_as_member
 
 
 @dataclass(frozen=True)
@@ -65,28 +63,12 @@ def warn_at_search_bound(max_lag: int, stacklevel: int = 2) -> None:
                   "if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=stacklevel)
 
 
-# Per thread, not process-wide like the warnings filters: a consensus fits its members in joblib's threads, and is
-# itself fitted in one where it is a baseline of another clustering.
-_quiet = threading.local()
-
-
-@contextlib.contextmanager
-def short_drive_warnings_silenced() -> Iterator[None]:
-    """Within the block, in this thread only, :func:`warn_short_drives` says nothing (a consensus's members: the
-    consensus warns once for them)."""
-    before = getattr(_quiet, "short_drives", False)
-    _quiet.short_drives = True
-    try:
-        yield
-    finally:
-        _quiet.short_drives = before
-
-
 def warn_short_drives(blocks: list[slice], lag: int, stacklevel: int = 2) -> None:
     """Warn of the drives of at most twice ``lag`` frames: shifted by it, at least half of their frames are
     paired with copies of their last audio frame (the wheel never reached what the camera saw there), so
-    their pseudo labels rest on little of their own audio. Nothing inside :func:`short_drive_warnings_silenced`."""
-    if getattr(_quiet, "short_drives", False):
+    their pseudo labels rest on little of their own audio. A consensus's member does not warn (terrain.clustering.
+    quiet): the consensus does, once."""
+    if fitting_as_member():
         return
     short = [b for b in blocks if b.stop - b.start <= 2 * lag] if lag > 0 else []
     if short:
