@@ -303,13 +303,13 @@ def test_a_consensus_warns_of_too_few_segments_at_its_caller():
     assert own == [__file__], told
     assert members == [(__file__, "4 of 4 fits had only 1 sequences to merge into n_clusters=3: their labels "
                                   "have fewer clusters (the audio EM found too few sequences; raise "
-                                  "components_per_cluster)")]
+                                  "n_sequence_components)")]
 
 
 def test_a_members_warnings_are_silenced_in_its_thread_only():
-    """A consensus silences its members' short-drive warnings in the threads they run in, not process-wide (it may
-    itself be fitted in a baseline thread while other fits warn): another thread still warns meanwhile, and the
-    silenced thread warns again after the block."""
+    """A consensus silences its members' warnings in the threads they run in, not process-wide (it may itself be
+    fitted in a baseline thread while other fits warn): another thread still warns meanwhile, the silenced thread
+    warns again after the block, and an error inside the block does not leave it silenced."""
     import threading
     import warnings
 
@@ -322,19 +322,43 @@ def test_a_members_warnings_are_silenced_in_its_thread_only():
             warn_short_drives([slice(0, 10)], lag=10)
         return len(caught)
 
-    inside, other = [], []
+    inside, after, other = [], [], []
     entered, done = threading.Event(), threading.Event()
 
-    def silenced():  # the two threads take turns: no two catch_warnings blocks overlap
+    def worker_fit():  # the two threads take turns: no two catch_warnings blocks overlap
         with as_member():
             inside.append(warned())
             entered.set()
-            done.wait(5)
+            assert done.wait(5)
+        after.append(warned())
 
-    worker = threading.Thread(target=silenced)
+    worker = threading.Thread(target=worker_fit)
     worker.start()
-    entered.wait(5)
+    assert entered.wait(5)
     other.append(warned())  # this thread, while the worker is inside the block
     done.set()
-    worker.join()
-    assert inside == [0] and other == [1] and warned() == 1
+    worker.join(5)
+    assert not worker.is_alive()
+    assert inside == [0] and other == [1] and after == [1]
+    with pytest.raises(RuntimeError, match="a member's fit failed"):
+        with as_member():
+            raise RuntimeError("a member's fit failed")
+    assert warned() == 1
+
+
+def test_a_consensus_fitting_members_in_threads_warns_once():
+    """With its members in joblib's threads (n_jobs=2), the consensus still gives the short-drive warning once, at
+    its caller (lag 10, a 20-frame drive): each member is silenced in the thread it runs in (silencing the calling
+    thread around the pool would let the workers warn)."""
+    import warnings
+
+    from terrain.clustering import ConsensusClustering
+
+    X, ids = _drives_with_a_lead((100, 20), lead=0)
+    consensus = ConsensusClustering(FeatureSwitchingClustering(scale="median", lag_frames=10), n_clusters=3,
+                                    components_per_cluster=[1, 2, 3], n_seeds=2, n_jobs=2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        consensus.fit(X, recording_ids=ids)
+    short = [(w.filename, str(w.message)) for w in caught if "at most twice the camera-wheel lag" in str(w.message)]
+    assert len(short) == 1 and short[0][0] == __file__, short

@@ -213,7 +213,7 @@ def test_fewer_sequences_than_clusters_is_warned():
     # its members' shortfall once, from the consensus (each member's own warning would be one per fit)
     assert [m for m in messages if "sequences to merge" in m and "consensus" not in m] == [
         "2 of 2 fits had only 2 sequences to merge into n_clusters=4: their labels have fewer clusters (the audio EM "
-        "found too few sequences; raise components_per_cluster)"], messages
+        "found too few sequences; raise n_sequence_components)"], messages
 
 
 @pytest.mark.parametrize("key, value, message", [

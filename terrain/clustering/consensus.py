@@ -27,7 +27,7 @@ from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.lag import warn_short_drives
-from terrain.clustering.quiet import as_member
+from terrain.clustering.quiet import as_member, fitting_as_member
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import recording_blocks, sequence_ids
 
@@ -170,11 +170,11 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
         few = [m.n_merged_sequences_ for m in self.members_ if self.n_clusters != "auto"
                and getattr(m, "n_merged_sequences_", self.n_clusters) < self.n_clusters]
-        if few:
+        if few and not fitting_as_member():  # (a consensus that is itself a member leaves it to its own)
             counts = f"{min(few)}" if min(few) == max(few) else f"{min(few)}-{max(few)}"
             warnings.warn(f"{len(few)} of {len(self.members_)} fits had only {counts} sequences to merge into "
                           f"n_clusters={self.n_clusters}: their labels have fewer clusters (the audio EM found too "
-                          "few sequences; raise components_per_cluster)", UserWarning, stacklevel=2)
+                          f"few sequences; {self.members_[0]._more_sequences_advice()})", UserWarning, stacklevel=2)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
@@ -203,8 +203,8 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
             reference = anchored
         if self.n_clusters != "auto" and len(counts) < self.n_clusters:
             warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
-                          f"pseudo labels have {len(counts)} clusters (the members found too few sequences; raise "
-                          "components_per_cluster)", UserWarning, stacklevel=stacklevel)
+                          f"pseudo labels have {len(counts)} clusters (the members found too few sequences; "
+                          f"{self.members_[0]._more_sequences_advice()})", UserWarning, stacklevel=stacklevel)
 
         def disagreement(rows: np.ndarray) -> np.ndarray:
             return (votes[rows, None, :] != votes[None, reference, :]).mean(axis=2)

@@ -431,6 +431,12 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if not is_finite_number(self.min_audio_agreement) or not 0.0 <= self.min_audio_agreement <= 100.0:
             raise ValueError(f"min_audio_agreement must be in [0, 100] (NMI x100), got {self.min_audio_agreement!r}")
 
+    def _more_sequences_advice(self) -> str:
+        """What to raise for more sequences from the sequence EM (for the warnings of too few)."""
+        if self.n_sequence_components is None:
+            return "raise components_per_cluster"
+        return "raise n_sequence_components" if self.n_sequence_components != "auto" else "set n_sequence_components"
+
     def _components(self) -> int | str:
         if self.n_sequence_components is not None:
             return self.n_sequence_components
@@ -494,7 +500,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             anchors = reference.copy()
         self.n_merged_sequences_ = int(anchors.sum())
         if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not fitting_as_member():
-            why = ("the audio EM found too few sequences; raise components_per_cluster" if given is None
+            why = (f"the audio EM found too few sequences; {self._more_sequences_advice()}" if given is None
                    else "the given sequences are too few")
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {int(anchors.sum())} clusters ({why})", UserWarning, stacklevel=2)
