@@ -477,17 +477,16 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                 warn_at_search_bound(len(chosen.lag.curve) - 1, stacklevel=3)  # at the caller of fit
         warn_short_drives(blocks, self.lag_frames_, stacklevel=3)  # at the caller of fit
         za = np.concatenate([shift_earlier(za[b], self.lag_frames_) for b in blocks])
-        given = sequences
         if sequences is None:
             # the joint proposal reads z_visual alone (visual_keys[0]), whatever eq. 3's visual side
             proposer = za if self.proposal == "audio" else joined([za, visual[0]])
             self.audio_labels_ = fit_gmm(proposer, self._components(), self.covariance_type, self.random_state,
                                          self.max_clusters, self.n_init, self.max_em_frames)
-            sequences = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
-                                        for b in blocks])
+            runs = np.concatenate([merge_short_sequences(self.audio_labels_[b], self.min_sequence_frames)
+                                   for b in blocks])
         else:
-            self.audio_labels_ = None
-        self.sequence_ids_ = sequence_ids(sequences, recording_ids)
+            self.audio_labels_, runs = None, sequences
+        self.sequence_ids_ = sequence_ids(runs, recording_ids)
         ma, mv = sequence_means(za, self.sequence_ids_), sequence_means(zv, self.sequence_ids_)
         counts = np.bincount(self.sequence_ids_)
         # Reference set: every sequence, or the max_sequences longest (eq. 3 is an S x S matrix: memory bound).
@@ -500,7 +499,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
             anchors = reference.copy()
         self.n_merged_sequences_ = int(anchors.sum())
         if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not fitting_as_member():
-            why = (f"the audio EM found too few sequences; {self._more_sequences_advice()}" if given is None
+            why = (f"the audio EM found too few sequences; {self._more_sequences_advice()}" if sequences is None
                    else "the given sequences are too few")
             warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
                           f"pseudo labels have {int(anchors.sum())} clusters ({why})", UserWarning, stacklevel=2)
@@ -586,7 +585,6 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         check_is_fitted(self, "sequence_labels_")
         rows = self._distance.reference.copy()
         return (rows, *self._distance.parts(rows, rows))
-
 
 
 def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recording_ids=None) -> float | None:
