@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
 import torch
 
 from terrain.inference import map_batches
