@@ -39,6 +39,19 @@ class FinishedRun:
         return encode_split(model, self.datamodule, "train")
 
 
+def synthetic_runs(roots: list[str], split: str = "train") -> Iterator[tuple[FinishedRun, Any]]:
+    """Every finished run below ``roots`` on a synthetic scene, with that split's route
+    (terrain.synthetic.split_route); a recorded scene has none, and is told as skipped."""
+    from terrain.synthetic import split_route
+
+    for run in finished_runs(roots):
+        route = split_route(run.datamodule.scene.root, split)
+        if route is None:
+            print(f"(skipped {run.path}: {run.datamodule.scene.name} is a recorded scene, it has no route)")
+            continue
+        yield run, route
+
+
 def finished_runs(roots: list[str]) -> Iterator[FinishedRun]:
     """Every run below ``roots`` with checkpoints/representation.ckpt and metrics.json, in path order."""
     for root in roots:

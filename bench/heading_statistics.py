@@ -23,10 +23,9 @@ import torch
 from terrain.inference import map_batches
 from terrain.models import AudioVisualVAE
 from terrain.models.components import image_statistics
-from terrain.synthetic import split_route
 from terrain.synthetic.library import CLASS_LIBRARY
 
-from finished_runs import finished_runs  # bench/
+from finished_runs import synthetic_runs  # bench/
 
 COLUMNS = [f"{stat} {c}" for stat in ("mean", "sd", "vertical", "horizontal") for c in "RGB"]
 
@@ -46,12 +45,8 @@ def heading_pairs(route) -> list[tuple[int, int]]:
 
 def main(roots: list[str]) -> None:
     print("columns: " + ", ".join(COLUMNS))
-    for run in finished_runs(roots):
+    for run, route in synthetic_runs(roots):
         dm = run.datamodule
-        route = split_route(dm.scene.root, "train")
-        if route is None:
-            print(f"(skipped {run.path}: a recorded scene has no route)")
-            continue
         pairs = heading_pairs(route)
         if not pairs:
             continue

@@ -29,9 +29,9 @@ from sklearn.linear_model import LinearRegression
 from sklearn.metrics import r2_score
 
 from terrain.clustering import FrameClustering, nmi
-from terrain.synthetic import Route, split_route
+from terrain.synthetic import Route
 
-from finished_runs import finished_runs  # bench/
+from finished_runs import synthetic_runs  # bench/
 
 COLUMNS = ("audio_terrain_r2", "audio_speed_r2", "visual_terrain_r2", "visual_speed_r2", "audio_kmeans_nmi",
            "audio_kmeans_speed_nmi", "visual_kmeans_nmi")
@@ -81,12 +81,8 @@ def factors(features: dict[str, np.ndarray], route: Route, n_classes: int, seed:
 def main(roots: list[str]) -> None:
     print("| run | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
     rows = []
-    for run in finished_runs(roots):
+    for run, route in synthetic_runs(roots):
         dm, seed = run.datamodule, int(run.cfg.seed)
-        route = split_route(dm.scene.root, "train")
-        if route is None:
-            print(f"(skipped {run.path}: {dm.scene.name} is a recorded scene, it has no route)")
-            continue
         row = factors(run.train_features(), route, dm.num_classes, seed)
         rows.append(row)
         print(f"| {run.label} | "

@@ -168,12 +168,30 @@ def overrides(settings: list[str]) -> dict:
     return parsed
 
 
+def with_settings(params: dict, settings: dict | None) -> dict:
+    """A candidate's parameters with ``--set``'s: a key ``consensus.<name>`` sets a consensus candidate's own
+    parameter (and is refused for a single fit), any other key its member's (or the single fit's).
+
+    >>> with_settings({"scale": "median", "consensus": {"n_seeds": 3}}, {"consensus.n_seeds": 1, "lag_frames": 0})
+    {'scale': 'median', 'consensus': {'n_seeds': 1}, 'lag_frames': 0}
+    """
+    params = dict(params)
+    for key, value in (settings or {}).items():
+        if key.startswith("consensus."):
+            if "consensus" not in params:
+                raise SystemExit(f"--set {key}: the candidate is not a consensus")
+            params["consensus"] = {**params["consensus"], key.removeprefix("consensus."): value}
+        else:
+            params[key] = value
+    return params
+
+
 def main(roots: list[str], only: list[str] | None = None, settings: dict | None = None) -> None:
     unknown = sorted(set(only or ()) - set(CANDIDATES))
     if unknown:
         raise SystemExit(f"unknown candidates {unknown}; known: {list(CANDIDATES)}")
     # --set: the same member parameters for every candidate (e.g. a fixed lag, to separate it from a choice)
-    candidates = {n: {**p, **(settings or {})} for n, p in CANDIDATES.items() if not only or n in only}
+    candidates = {n: with_settings(p, settings) for n, p in CANDIDATES.items() if not only or n in only}
     scores: dict[str, list[float]] = {name: [] for name in candidates}
     # per scene, over the runs' seeds: each candidate and the run's own logged baselines ("name@run")
     per_scene: dict[str, dict[str, list[float]]] = {}
@@ -230,6 +248,7 @@ if __name__ == "__main__":
     ap.add_argument("roots", nargs="+")
     ap.add_argument("--only", nargs="+", default=None, help="candidate names (default: all)")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="member parameters set in every candidate (values read as YAML), e.g. lag_frames=25")
+                    help="member parameters set in every candidate (values read as YAML), e.g. lag_frames=25; "
+                         "consensus.<name>=VALUE sets a consensus's own")
     args = ap.parse_args()
     main(args.roots, args.only, overrides(args.set))

@@ -218,6 +218,13 @@ def test_select_variant_sets_member_parameters_read_as_yaml_and_refuses_a_settin
         "lag_frames": 25, "visual_keys": ["visual"], "deciders": "auto"}
     with pytest.raises(SystemExit, match="--set takes key=value, got 'lag_frames'"):
         select_variant.overrides(["lag_frames"])
+    # consensus.<name> reaches the consensus's own parameters, leaving its others and the member's as they were
+    consensus = select_variant.CANDIDATES["consensus x4,6,8 joint share0.05"]
+    changed = select_variant.with_settings(consensus, {"consensus.min_cluster_share": 0.0, "min_cluster_share": 0.0})
+    assert changed["consensus"] == {**consensus["consensus"], "min_cluster_share": 0.0}
+    assert changed["min_cluster_share"] == 0.0 and consensus["consensus"]["min_cluster_share"] == 0.05
+    with pytest.raises(SystemExit, match="--set consensus.n_seeds: the candidate is not a consensus"):
+        select_variant.with_settings(select_variant.CANDIDATES["median x4"], {"consensus.n_seeds": 1})
 
 
 def test_a_finished_runs_label_names_the_scene_seed_of_synthetic_scenes_only():
@@ -334,3 +341,50 @@ def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings(
     route = SimpleNamespace(segments=[seg(0, 0, 0.0), seg(0, 0, 90.0), seg(0, 1, 90.0), seg(1, 0, 0.0),
                                       seg(0, 0, 0.0)])
     assert heading_statistics.heading_pairs(route) == [(0, 1), (1, 4)]
+
+
+def test_error_kinds_tell_the_lag_and_the_window_from_a_stretch():
+    """Wheel on class 0 for 10 frames, then 1; the camera changes 3 frames earlier. The 3 frames in between are
+    the lag's, the window's are those within half_window of the wheel's change that are not, the rest a
+    stretch's: a partition. Counting the window from the camera's change, or letting lag frames count twice,
+    fails this."""
+    import error_kinds
+
+    wheel = np.r_[np.zeros(10, int), np.ones(10, int)]
+    camera = np.r_[np.zeros(7, int), np.ones(13, int)]
+    kinds = error_kinds.frame_kinds(wheel, camera, half_window=2)
+    assert np.flatnonzero(kinds["lag"]).tolist() == [7, 8, 9]
+    assert np.flatnonzero(kinds["window"]).tolist() == [10, 11]
+    assert (kinds["lag"].astype(int) + kinds["window"] + kinds["stretch"] == 1).all()
+    with pytest.raises(ValueError, match="wheel and camera classes differ in length: 20 vs 19"):
+        error_kinds.frame_kinds(wheel, camera[:19], half_window=2)
+
+
+@pytest.mark.parametrize("confusing", ["audio", "visual"])
+def test_error_kinds_name_the_modality_that_joined_a_misnamed_stretch(confusing):
+    """Three classes, two pure runs each, given as the sequences. One modality puts classes 0 and 1 at one point
+    (the other keeps them apart), and class 2's two runs are far from each other and from everything: eq. 3's
+    minimum joins 0 and 1, each of class 2's runs takes a cluster. Class 1's frames are misnamed, joined by the
+    confusing modality; the second class-2 run is misnamed alone (its cluster holds only its own class); both
+    class-2 clusters are one sequence each. Reading the minimum's modality from the wrong side, or counting a
+    cluster's own class as a mate, fails this."""
+    import error_kinds
+    from terrain.clustering import FeatureSwitchingClustering
+
+    lengths, classes = [30, 20, 20, 30, 20, 20], [0, 1, 2, 0, 1, 2]
+    confused = {0: (0.0, 0.0), 1: (0.0, 0.0), "2a": (10.0, 0.0), "2b": (0.0, 10.0)}
+    apart = {0: (0.0, 0.0), 1: (5.0, 5.0), "2a": (-10.0, 0.0), "2b": (0.0, -10.0)}
+    keys = [0, 1, "2a", 0, 1, "2b"]
+    z = {name: np.repeat([side[k] for k in keys], lengths, axis=0) for name, side in
+         (("confused", confused), ("apart", apart))}
+    X = {"audio": z["confused"], "visual": z["apart"]} if confusing == "audio" else \
+        {"audio": z["apart"], "visual": z["confused"]}
+    truth = np.repeat(classes, lengths)
+    runs = np.repeat(np.arange(6), lengths)
+    fitted = FeatureSwitchingClustering(3, scale="median").fit(X, sequences=runs)
+    wrong = error_kinds.misnamed(truth, fitted.labels_, 3)
+    assert wrong.sum() == 60  # class 1's 40 frames and one of class 2's runs
+    split = error_kinds.stretch_split(fitted, truth, wrong, 3)
+    other = "visual" if confusing == "audio" else "audio"
+    assert split == pytest.approx({f"by_{confusing}": 100 * 40 / 140, f"by_{other}": 0.0,
+                                   "alone": 100 * 20 / 140, "one_seq_clusters": 100 * 40 / 140})

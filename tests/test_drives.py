@@ -240,6 +240,22 @@ def test_the_pairing_rule_and_the_short_drive_warning_at_their_cut_offs():
         FeatureSwitchingClustering(3, scale="median", lag_frames=10).fit(X, recording_ids=ids)
 
 
+def test_a_drive_no_longer_than_the_lag_hears_its_last_frame_only():
+    """A 100-frame drive and an 8-frame one, lag 10: every frame of the short drive is paired with a copy of its
+    own last audio frame (not the next drive's audio, not an empty or wrapped slice), so it is one sequence with
+    one pseudo label; the long drive keeps its own sequences, none shared with the short one; it is warned of.
+    The short drive's audio changes terrain half-way, so unshifted (or wrapped) it would be two sequences."""
+    X, ids = _drives_with_a_lead((100, 8), lead=0)
+    X["audio"][100:] = np.eye(3)[np.repeat([0, 1], 4)]
+    model = FeatureSwitchingClustering(3, scale="median", lag_frames=10)
+    with pytest.warns(UserWarning, match=r"1 of 2 drives .* \(frames 100-107\)"):
+        model.fit(X, recording_ids=ids)
+    assert len(model.labels_) == 108
+    assert len(set(model.sequence_ids_[100:])) == 1 and len(set(model.labels_[100:])) == 1
+    assert model.audio_labels_[100] == model.audio_labels_[107]
+    assert not set(model.sequence_ids_[:100]) & set(model.sequence_ids_[100:])
+
+
 def test_a_consensus_warns_of_a_short_drive_once_at_its_caller():
     """Nine members each fit with the applied lag; the user is told once, at the line that fitted the consensus
     (each member's warning pointed into joblib's threads or the consensus)."""
