@@ -24,7 +24,9 @@ another cluster took the class's name). Sequences beyond ``max_sequences`` are i
 none of the three (none on the scenes of docs/RESULTS.md). ``one_seq_clusters``: the share of frames in clusters of one sequence.
 
 ``--segments`` names every segment of the route (class/look/heading: ``ok`` or the class its largest cluster is
-named as). Ground truth and the route only score: a development tool for issue 8.
+named as). ``--class-distances`` prints, for a single fit of eq. 3, its two scaled distances and their minimum
+averaged over the sequence pairs of each two majority classes (rows of the class-by-class matrix after ";"):
+whether a modality puts two classes as near as a class's own sequences are to each other. Ground truth and the route only score: a development tool for issue 8.
 """
 
 from __future__ import annotations
@@ -92,6 +94,30 @@ def stretch_split(fitted: FeatureSwitchingClustering, truth: np.ndarray, wrong_s
     return {key: 100 * value / len(truth) for key, value in split.items()}
 
 
+def class_distances(fitted: FeatureSwitchingClustering, truth: np.ndarray, n_classes: int
+                    ) -> dict[str, np.ndarray]:
+    """Eq. 3's two scaled distances (and their minimum) averaged over the pairs of reference sequences of each
+    two majority classes (within a class over its distinct pairs): (n_classes, n_classes) per modality, NaN
+    where a class has too few sequences."""
+    sid = fitted.sequence_ids_
+    table = np.zeros((sid.max() + 1, n_classes))
+    np.add.at(table, (sid, truth), 1)
+    reference, da, dv = fitted.reference_distances()
+    major = table.argmax(1)[reference]
+    out = {}
+    for name, D in (("min", np.minimum(da, dv)), ("audio", da), ("visual", dv)):
+        A = np.full((n_classes, n_classes), np.nan)
+        for a in range(n_classes):
+            for b in range(n_classes):
+                block = D[np.ix_(major == a, major == b)]
+                if a == b:
+                    block = block[~np.eye(len(block), dtype=bool)]
+                if block.size:
+                    A[a, b] = block.mean()
+        out[name] = A
+    return out
+
+
 def segment_names(route: Route, truth: np.ndarray, labels: np.ndarray, classes: tuple[str, ...]) -> str:
     """Every segment as class/look/heading:ok or :X=<the class its largest cluster is named as>."""
     named = HungarianMap().fit(truth, labels, len(classes)).mapping_
@@ -106,7 +132,7 @@ def segment_names(route: Route, truth: np.ndarray, labels: np.ndarray, classes: 
 
 
 def main(roots: list[str], only: list[str] | None = None, settings: dict | None = None,
-         show_segments: bool = False) -> None:
+         show_segments: bool = False, show_class_distances: bool = False) -> None:
     names = list(only or DEFAULT)
     unknown = sorted(set(names) - set(CANDIDATES))
     if unknown:
@@ -139,6 +165,10 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
                   + " |", flush=True)
             if show_segments:
                 print(f"    {segment_names(route, truth, fitted.labels_, dm.classes)}")
+            if show_class_distances and isinstance(fitted, FeatureSwitchingClustering):
+                for side, A in class_distances(fitted, truth, k).items():
+                    print(f"    {side} distance, classes {', '.join(dm.classes)}: "
+                          + "; ".join(" ".join(f"{v:.2f}" for v in row) for row in A))
     print("\n| clustering | runs | nmi | misnamed | lag | window | stretch | " + " | ".join(SPLIT)
           + " |\n|---|---|---|---|---|---|---|" + "---|" * len(SPLIT))
     for name, each in rows.items():
@@ -155,5 +185,7 @@ if __name__ == "__main__":
                     help="member parameters set in every candidate (values read as YAML); "
                          "consensus.<name>=VALUE sets a consensus's own")
     ap.add_argument("--segments", action="store_true", help="name every segment of the route")
+    ap.add_argument("--class-distances", action="store_true",
+                    help="for one fit of eq. 3, its scaled distances averaged over the sequence pairs of each two classes")
     args = ap.parse_args()
-    main(args.roots, args.only, overrides(args.set), args.segments)
+    main(args.roots, args.only, overrides(args.set), args.segments, args.class_distances)

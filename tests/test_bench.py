@@ -388,3 +388,22 @@ def test_error_kinds_name_the_modality_that_joined_a_misnamed_stretch(confusing)
     other = "visual" if confusing == "audio" else "audio"
     assert split == pytest.approx({f"by_{confusing}": 100 * 40 / 140, f"by_{other}": 0.0,
                                    "alone": 100 * 20 / 140, "one_seq_clusters": 100 * 40 / 140})
+
+
+def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
+    """Two classes, two runs each, given as the sequences: the within-class average is over the class's distinct
+    pairs (its zero diagonal left out: 1.0, not 0.5), the between-class one over all pairs; the minimum is taken
+    pair by pair, before averaging."""
+    import error_kinds
+    from terrain.clustering import FeatureSwitchingClustering
+
+    lengths = [10, 10, 10, 10]
+    audio = np.repeat([[0.0], [1.0], [3.0], [4.0]], lengths, axis=0)
+    visual = np.repeat([[0.0], [2.0], [0.0], [2.0]], lengths, axis=0)
+    truth = np.repeat([0, 0, 1, 1], lengths)
+    fitted = FeatureSwitchingClustering(2).fit({"audio": audio, "visual": visual},
+                                               sequences=np.repeat(np.arange(4), lengths))
+    got = error_kinds.class_distances(fitted, truth, 2)
+    assert got["audio"] == pytest.approx(np.array([[1.0, 3.0], [3.0, 1.0]]))
+    assert got["visual"] == pytest.approx(np.array([[2.0, 1.0], [1.0, 2.0]]))  # between: pairs 0, 2, 2, 0
+    assert got["min"] == pytest.approx(np.array([[1.0, 1.0], [1.0, 1.0]]))  # between: min(3,0) min(2,2) min(4,2) min(3,0)
