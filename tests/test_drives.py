@@ -362,6 +362,57 @@ def test_a_members_warnings_are_silenced_in_its_thread_only():
     assert warned() == 1
 
 
+def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
+    """true_run_merge_nmi refits the merge on the true runs: fewer runs than clusters would warn of a shortfall the
+    run does not have, so the refit gives none of the clustering's warnings; silenced per thread (quiet.unwarned),
+    not through the process-wide filters (catch_warnings there silenced every thread's warnings at once): another
+    thread still warns meanwhile, and the thread warns again after the block or an error inside it."""
+    import threading
+    import warnings
+
+    from terrain.clustering import true_run_merge_nmi
+    from terrain.clustering.lag import warn_at_search_bound
+    from terrain.clustering.quiet import unwarned
+
+    X, ids = _drives_with_a_lead((200,), lead=0)
+    truth = np.repeat([0, 1], 100)  # two true runs for n_clusters=3
+    fitted = FeatureSwitchingClustering(3, scale="median").fit(X)
+    with pytest.warns(UserWarning, match="only 2 sequences to merge into n_clusters=3"):  # the refit, warned
+        FeatureSwitchingClustering(3, scale="median").fit(X, sequences=truth)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert 0 <= true_run_merge_nmi(fitted, X, truth) <= 100
+
+    def warned() -> int:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warn_at_search_bound(90)
+        return len(caught)
+
+    inside, after, other = [], [], []
+    entered, done = threading.Event(), threading.Event()
+
+    def worker_refit():  # the two threads take turns: no two catch_warnings blocks overlap
+        with unwarned():
+            inside.append(warned())
+            entered.set()
+            assert done.wait(5)
+        after.append(warned())
+
+    worker = threading.Thread(target=worker_refit)
+    worker.start()
+    assert entered.wait(5)
+    other.append(warned())
+    done.set()
+    worker.join(5)
+    assert not worker.is_alive()
+    assert inside == [0] and other == [1] and after == [1]
+    with pytest.raises(RuntimeError, match="the refit failed"):
+        with unwarned():
+            raise RuntimeError("the refit failed")
+    assert warned() == 1
+
+
 def test_a_consensus_fitting_members_in_threads_warns_once():
     """With its members in joblib's threads (n_jobs=2), the consensus still gives the short-drive warning once, at
     its caller (lag 10, a 20-frame drive): each member is silenced in the thread it runs in (silencing the calling

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 from scipy.cluster.hierarchy import cut_tree, fcluster
@@ -11,6 +10,7 @@ from scipy.spatial.distance import squareform
 from sklearn.cluster import AgglomerativeClustering
 
 from terrain.checks import is_finite_number, is_int
+from terrain.clustering import quiet
 
 # ward needs Euclidean features, not a precomputed matrix. "frame_average": average linkage in which each item
 # counts by its weight (a sequence by its frames), i.e. average linkage over the frames themselves.
@@ -150,8 +150,8 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
             if score > best_score:
                 best, best_score = labels, score
         if best is None and min_cluster_share > 0 and n > 2:
-            warnings.warn(f"min_cluster_share={min_cluster_share}: no K in 2..{max_clusters} gives clusters that "
-                          "heavy; one cluster", UserWarning, stacklevel=2)
+            quiet.warn(f"min_cluster_share={min_cluster_share}: no K in 2..{max_clusters} gives clusters that "
+                       "heavy; one cluster", stacklevel=2)
         return best if best is not None else np.zeros(n, dtype=np.int64)
     if not is_int(n_clusters) or n_clusters < 1:
         raise ValueError(f"n_clusters must be a positive int or 'auto', got {n_clusters!r}")
@@ -160,9 +160,9 @@ def agglomerate(D, n_clusters: int | str, linkage: str = "average", weights=None
         return _fit(D, k, linkage, weights)
     labels = share_bounded_labels(D, k, linkage, weights, min_cluster_share)
     if labels is None:
-        warnings.warn(f"min_cluster_share={min_cluster_share}: no cut of the tree has {k} clusters that heavy "
-                      f"({k} x {min_cluster_share} > 1, or a few items outweigh the rest); the plain cut at {k} "
-                      "is used and may have lighter clusters", UserWarning, stacklevel=2)
+        quiet.warn(f"min_cluster_share={min_cluster_share}: no cut of the tree has {k} clusters that heavy "
+                   f"({k} x {min_cluster_share} > 1, or a few items outweigh the rest); the plain cut at {k} "
+                   "is used and may have lighter clusters", stacklevel=2)
         return _fit(D, k, linkage, weights)
     return labels
 

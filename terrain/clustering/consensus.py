@@ -15,7 +15,6 @@ terrains. Nothing in it looks at labels.
 from __future__ import annotations
 
 import itertools
-import warnings
 from typing import Mapping
 
 import numpy as np
@@ -27,6 +26,7 @@ from terrain.checks import is_finite_number, is_int
 from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.lag import warn_short_drives
+from terrain.clustering import quiet
 from terrain.clustering.quiet import as_member, fitting_as_member
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import recording_blocks, sequence_ids
@@ -172,9 +172,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
                and getattr(m, "n_merged_sequences_", self.n_clusters) < self.n_clusters]
         if few and not fitting_as_member():  # (a consensus that is itself a member leaves it to its own)
             counts = f"{min(few)}" if min(few) == max(few) else f"{min(few)}-{max(few)}"
-            warnings.warn(f"{len(few)} of {len(self.members_)} fits had only {counts} sequences to merge into "
-                          f"n_clusters={self.n_clusters}: their labels have fewer clusters (the audio EM found too "
-                          f"few sequences; {self.members_[0]._more_sequences_advice()})", UserWarning, stacklevel=2)
+            quiet.warn(f"{len(few)} of {len(self.members_)} fits had only {counts} sequences to merge into "
+                       f"n_clusters={self.n_clusters}: their labels have fewer clusters (the audio EM found too "
+                       f"few sequences; {self.members_[0]._more_sequences_advice()})", stacklevel=2)
         self.lag_gain_ = getattr(self.members_[0], "lag_gain_", float("nan"))
         self.lag_at_search_bound_ = getattr(self.members_[0], "lag_at_search_bound_", None)
         self.deciders_ = getattr(self.members_[0], "deciders_", "both")
@@ -188,7 +188,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
     def _combine(self, recording_ids=None, stacklevel: int = 2) -> "ConsensusClustering":
         """The consensus of the fitted members (evidence accumulation; the module docstring). ``stacklevel``: of
-        its warning, as warnings.warn counts it here (2: the caller of _combine; fit passes 3: the caller of fit)."""
+        its warning, as quiet.warn counts it here (2: the caller of _combine; fit passes 3: the caller of fit)."""
         member_labels = np.stack([m.labels_ for m in self.members_], axis=1)  # (n_frames, n_members)
         # a segment starts wherever any member's label changes (and at each new drive)
         code = np.unique(member_labels, axis=0, return_inverse=True)[1].ravel()
@@ -202,9 +202,9 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         if len(anchored) >= (self.max_clusters + 1 if self.n_clusters == "auto" else max(2, self.n_clusters)):
             reference = anchored
         if self.n_clusters != "auto" and len(counts) < self.n_clusters:
-            warnings.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
-                          f"pseudo labels have {len(counts)} clusters (the members found too few sequences; "
-                          f"{self.members_[0]._more_sequences_advice()})", UserWarning, stacklevel=stacklevel)
+            quiet.warn(f"only {len(counts)} consensus segments to merge into n_clusters={self.n_clusters}: the "
+                       f"pseudo labels have {len(counts)} clusters (the members found too few sequences; "
+                       f"{self.members_[0]._more_sequences_advice()})", stacklevel=stacklevel)
 
         def disagreement(rows: np.ndarray) -> np.ndarray:
             return (votes[rows, None, :] != votes[None, reference, :]).mean(axis=2)

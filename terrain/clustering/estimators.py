@@ -11,7 +11,6 @@ in ``feature_keys``; the pseudo-label callback skips a baseline whose keys a rep
 from __future__ import annotations
 
 import itertools
-import warnings
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -30,6 +29,7 @@ from terrain.clustering.lag import (LagEstimate, agreement_curve, estimate_lag, 
 from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster_structure, deciders_by_structure
 from terrain.clustering.metrics import nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
+from terrain.clustering import quiet
 from terrain.clustering.quiet import fitting_as_member
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
@@ -501,8 +501,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not fitting_as_member():
             why = (f"the audio EM found too few sequences; {self._more_sequences_advice()}" if sequences is None
                    else "the given sequences are too few")
-            warnings.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
-                          f"pseudo labels have {int(anchors.sum())} clusters ({why})", UserWarning, stacklevel=2)
+            quiet.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
+                       f"pseudo labels have {int(anchors.sum())} clusters ({why})", stacklevel=2)
         self.deciders_, self.structure_ = self._resolve_deciders(za, zv)
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
                                      self.switching, self.deciders_)
@@ -604,9 +604,7 @@ def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recordin
     # (seeded, from the same frames) would give the same, only slower
     resolved = dict(lag_frames=merger.lag_frames_, deciders=merger.deciders_, visual_keys=merger.visual_keys_,
                     visual_selection="all", audio_keys=merger.audio_keys_, audio_fallback_keys=None)
-    # catch_warnings is process-wide: the callback calls this after its threads (the baselines) are done
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with quiet.unwarned():  # in this thread only (catch_warnings would silence every thread's at once)
         refit = clone(merger).set_params(**resolved).fit(X, recording_ids=recording_ids, sequences=labels_true)
     return nmi(labels_true, refit.labels_)
 

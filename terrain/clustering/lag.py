@@ -10,7 +10,6 @@ bound is no estimate (the agreement still rises there): it is reported as 0, wit
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +18,7 @@ from sklearn.cluster import KMeans
 from terrain.checks import is_int
 from terrain.clustering._validation import as_features
 from terrain.clustering.metrics import nmi
+from terrain.clustering import quiet
 from terrain.clustering.quiet import fitting_as_member
 
 
@@ -59,8 +59,8 @@ def estimate_lag(audio: np.ndarray, visual: np.ndarray, max_lag: int, n_clusters
 
 def warn_at_search_bound(max_lag: int, stacklevel: int = 2) -> None:
     """The warning of an estimate refused at the search bound (lag 0 applied)."""
-    warnings.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag 0); "
-                  "if the camera leads the wheel by more, raise max_lag_frames", UserWarning, stacklevel=stacklevel)
+    quiet.warn(f"the camera-wheel lag estimate is at the search bound ({max_lag} frames): not applied (lag 0); "
+               "if the camera leads the wheel by more, raise max_lag_frames", stacklevel=stacklevel)
 
 
 def warn_short_drives(blocks: list[slice], lag: int, stacklevel: int = 2) -> None:
@@ -74,10 +74,9 @@ def warn_short_drives(blocks: list[slice], lag: int, stacklevel: int = 2) -> Non
     if short:
         spans = ", ".join(f"frames {b.start}-{b.stop - 1}" if b.stop - b.start > 1 else f"frame {b.start}"
                           for b in short[:5]) + (", ..." if len(short) > 5 else "")
-        warnings.warn(f"{len(short)} of {len(blocks)} drives are at most twice the camera-wheel lag ({lag} frames) "
-                      f"long ({spans}): at least half of their frames are paired with copies of their last audio "
-                      "frame, so their pseudo labels rest on little of their own audio", UserWarning,
-                      stacklevel=stacklevel)
+        quiet.warn(f"{len(short)} of {len(blocks)} drives are at most twice the camera-wheel lag ({lag} frames) "
+                   f"long ({spans}): at least half of their frames are paired with copies of their last audio "
+                   "frame, so their pseudo labels rest on little of their own audio", stacklevel=stacklevel)
 
 
 def longest_lag(blocks: list[slice]) -> int:

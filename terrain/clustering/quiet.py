@@ -1,29 +1,51 @@
-"""What a consensus's members leave for the consensus to warn of once (short drives, too few sequences to
-merge): silenced per thread, not through the process-wide warnings filters, as the members are fitted in joblib's
-threads and the consensus itself may be fitted in one (as a baseline of another clustering) while other fits warn.
+"""The clustering's own warnings, silenced per thread, not through the process-wide warnings filters: a consensus's
+members are fitted in joblib's threads and the consensus itself may be fitted in one (as a baseline of another
+clustering) while other fits warn, and catch_warnings would silence (or record) every thread's warnings at once.
+
+* :func:`as_member`: a consensus's member leaves the warnings that its consensus gives once for all members
+  (short drives, too few sequences to merge) to the consensus;
+* :func:`unwarned`: a diagnostic refit (terrain.clustering.true_run_merge_nmi) gives none of them (they would
+  tell of a shortfall of the refit, not of the run).
 """
 
 from __future__ import annotations
 
 import contextlib
 import threading
+import warnings
 from collections.abc import Iterator
 
-_member = threading.local()
+_state = threading.local()
 
 
 @contextlib.contextmanager
-def as_member() -> Iterator[None]:
-    """Within the block, in this thread only, a fit does not give the warnings its consensus gives once for all
-    of its members."""
-    before = getattr(_member, "on", False)
-    _member.on = True
+def _flag(name: str) -> Iterator[None]:
+    before = getattr(_state, name, False)
+    setattr(_state, name, True)
     try:
         yield
     finally:
-        _member.on = before
+        setattr(_state, name, before)
+
+
+def as_member() -> contextlib.AbstractContextManager[None]:
+    """Within the block, in this thread only, a fit does not give the warnings its consensus gives once for all
+    of its members."""
+    return _flag("member")
 
 
 def fitting_as_member() -> bool:
     """Whether this thread is inside :func:`as_member`."""
-    return getattr(_member, "on", False)
+    return getattr(_state, "member", False)
+
+
+def unwarned() -> contextlib.AbstractContextManager[None]:
+    """Within the block, in this thread only, the clustering gives none of its own warnings (:func:`warn`)."""
+    return _flag("unwarned")
+
+
+def warn(message: str, stacklevel: int = 2) -> None:
+    """``warnings.warn(message, UserWarning, stacklevel)`` (``stacklevel`` counted from the caller of this
+    function, as warnings.warn counts it from its own caller), unless this thread is inside :func:`unwarned`."""
+    if not getattr(_state, "unwarned", False):
+        warnings.warn(message, UserWarning, stacklevel=stacklevel + 1)
