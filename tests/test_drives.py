@@ -322,27 +322,23 @@ def test_a_consensus_warns_of_too_few_segments_at_its_caller():
                                   "n_sequence_components)")]
 
 
-def test_a_members_warnings_are_silenced_in_its_thread_only():
-    """A consensus silences its members' warnings in the threads they run in, not process-wide (it may itself be
-    fitted in a baseline thread while other fits warn): another thread still warns meanwhile, the silenced thread
-    warns again after the block, and an error inside the block does not leave it silenced."""
+def _warnings_in_turns(silenced, warn) -> tuple[int, int, int]:
+    """How many warnings ``warn()`` gives in a worker thread inside ``silenced()``, in this thread meanwhile, and
+    in the worker after the block. The two threads take turns: no two catch_warnings blocks overlap."""
     import threading
     import warnings
-
-    from terrain.clustering.lag import warn_short_drives
-    from terrain.clustering.quiet import as_member
 
     def warned() -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            warn_short_drives([slice(0, 10)], lag=10)
+            warn()
         return len(caught)
 
-    inside, after, other = [], [], []
+    inside, after = [], []
     entered, done = threading.Event(), threading.Event()
 
-    def worker_fit():  # the two threads take turns: no two catch_warnings blocks overlap
-        with as_member():
+    def worker_fit():
+        with silenced():
             inside.append(warned())
             entered.set()
             assert done.wait(5)
@@ -351,15 +347,29 @@ def test_a_members_warnings_are_silenced_in_its_thread_only():
     worker = threading.Thread(target=worker_fit)
     worker.start()
     assert entered.wait(5)
-    other.append(warned())  # this thread, while the worker is inside the block
+    other = warned()  # this thread, while the worker is inside the block
     done.set()
     worker.join(5)
     assert not worker.is_alive()
-    assert inside == [0] and other == [1] and after == [1]
+    return inside[0], other, after[0]
+
+
+def test_a_members_warnings_are_silenced_in_its_thread_only():
+    """A consensus silences its members' warnings in the threads they run in, not process-wide (it may itself be
+    fitted in a baseline thread while other fits warn): another thread still warns meanwhile, the silenced thread
+    warns again after the block, and an error inside the block does not leave it silenced."""
+    from terrain.clustering.lag import warn_short_drives
+    from terrain.clustering.quiet import as_member
+
+    def warn():
+        warn_short_drives([slice(0, 10)], lag=10)
+
+    assert _warnings_in_turns(as_member, warn) == (0, 1, 1)
     with pytest.raises(RuntimeError, match="a member's fit failed"):
         with as_member():
             raise RuntimeError("a member's fit failed")
-    assert warned() == 1
+    with pytest.warns(UserWarning, match="at most twice the camera-wheel lag"):
+        warn()
 
 
 def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
@@ -367,7 +377,6 @@ def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
     run does not have, so the refit gives none of the clustering's warnings; silenced per thread (quiet.unwarned),
     not through the process-wide filters (catch_warnings there silenced every thread's warnings at once): another
     thread still warns meanwhile, and the thread warns again after the block or an error inside it."""
-    import threading
     import warnings
 
     from terrain.clustering import true_run_merge_nmi
@@ -383,34 +392,12 @@ def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
         warnings.simplefilter("error")
         assert 0 <= true_run_merge_nmi(fitted, X, truth) <= 100
 
-    def warned() -> int:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            warn_at_search_bound(90)
-        return len(caught)
-
-    inside, after, other = [], [], []
-    entered, done = threading.Event(), threading.Event()
-
-    def worker_refit():  # the two threads take turns: no two catch_warnings blocks overlap
-        with unwarned():
-            inside.append(warned())
-            entered.set()
-            assert done.wait(5)
-        after.append(warned())
-
-    worker = threading.Thread(target=worker_refit)
-    worker.start()
-    assert entered.wait(5)
-    other.append(warned())
-    done.set()
-    worker.join(5)
-    assert not worker.is_alive()
-    assert inside == [0] and other == [1] and after == [1]
+    assert _warnings_in_turns(unwarned, lambda: warn_at_search_bound(90)) == (0, 1, 1)
     with pytest.raises(RuntimeError, match="the refit failed"):
         with unwarned():
             raise RuntimeError("the refit failed")
-    assert warned() == 1
+    with pytest.warns(UserWarning, match="at the search bound"):
+        warn_at_search_bound(90)
 
 
 def test_a_consensus_fitting_members_in_threads_warns_once():
