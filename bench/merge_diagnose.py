@@ -43,6 +43,7 @@ from terrain.clustering import (ConsensusClustering, FeatureSwitchingClustering,
                                 merge_errors, nmi,
                                 sequence_ceiling_nmi, sequence_ids, sequence_means)
 from terrain.clustering.affinity import standardise
+from terrain.clustering.diagnostics import sequence_class_table
 
 from finished_runs import finished_runs  # bench/
 
@@ -78,9 +79,7 @@ def diagnose(fitted: FeatureSwitchingClustering, labels_true: np.ndarray, k: int
     ids = fitted.sequence_ids_
     rows, da, dv = fitted.reference_distances()  # eq. 3's two scaled distances, as the fit combined them
     counts = np.bincount(ids)
-    table = np.zeros((len(counts), int(labels_true.max()) + 1))
-    np.add.at(table, (ids, labels_true), 1)
-    every = table.argmax(1)  # each sequence's majority class
+    every = sequence_class_table(labels_true, ids).argmax(1)  # each sequence's majority class
     majority, frames = every[rows], counts[rows]
     iu = np.triu_indices(len(rows), k=1)
     same = (majority[:, None] == majority[None, :])[iu]

@@ -168,9 +168,9 @@ def overrides(settings: list[str]) -> dict:
     return parsed
 
 
-def with_settings(params: dict, settings: dict | None) -> dict:
-    """A candidate's parameters with ``--set``'s: a key ``consensus.<name>`` sets a consensus candidate's own
-    parameter (and is refused for a single fit), any other key its member's (or the single fit's).
+def with_settings(params: dict, settings: dict | None, name: str = "the candidate") -> dict:
+    """Candidate ``name``'s parameters with ``--set``'s: a key ``consensus.<name>`` sets a consensus candidate's
+    own parameter (and is refused for a single fit), any other key its member's (or the single fit's).
 
     >>> with_settings({"scale": "median", "consensus": {"n_seeds": 3}}, {"consensus.n_seeds": 1, "lag_frames": 0})
     {'scale': 'median', 'consensus': {'n_seeds': 1}, 'lag_frames': 0}
@@ -179,7 +179,8 @@ def with_settings(params: dict, settings: dict | None) -> dict:
     for key, value in (settings or {}).items():
         if key.startswith("consensus."):
             if "consensus" not in params:
-                raise SystemExit(f"--set {key}: the candidate is not a consensus")
+                raise SystemExit(f"--set {key}: {name!r} is not a consensus (choose consensus candidates with "
+                                 "--only)")
             params["consensus"] = {**params["consensus"], key.removeprefix("consensus."): value}
         else:
             params[key] = value
@@ -191,7 +192,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
     if unknown:
         raise SystemExit(f"unknown candidates {unknown}; known: {list(CANDIDATES)}")
     # --set: the same member parameters for every candidate (e.g. a fixed lag, to separate it from a choice)
-    candidates = {n: with_settings(p, settings) for n, p in CANDIDATES.items() if not only or n in only}
+    candidates = {n: with_settings(p, settings, n) for n, p in CANDIDATES.items() if not only or n in only}
     scores: dict[str, list[float]] = {name: [] for name in candidates}
     # per scene, over the runs' seeds: each candidate and the run's own logged baselines ("name@run")
     per_scene: dict[str, dict[str, list[float]]] = {}

@@ -221,10 +221,11 @@ def test_select_variant_sets_member_parameters_read_as_yaml_and_refuses_a_settin
     # consensus.<name> reaches the consensus's own parameters, leaving its others and the member's as they were
     consensus = select_variant.CANDIDATES["consensus x4,6,8 joint share0.05"]
     changed = select_variant.with_settings(consensus, {"consensus.min_cluster_share": 0.0, "min_cluster_share": 0.0})
-    assert changed["consensus"] == {**consensus["consensus"], "min_cluster_share": 0.0}
-    assert changed["min_cluster_share"] == 0.0 and consensus["consensus"]["min_cluster_share"] == 0.05
-    with pytest.raises(SystemExit, match="--set consensus.n_seeds: the candidate is not a consensus"):
-        select_variant.with_settings(select_variant.CANDIDATES["median x4"], {"consensus.n_seeds": 1})
+    assert changed == {**consensus, "min_cluster_share": 0.0,
+                       "consensus": {**consensus["consensus"], "min_cluster_share": 0.0}}  # no dotted key leaks
+    assert consensus["consensus"]["min_cluster_share"] == 0.05  # the candidate itself unchanged
+    with pytest.raises(SystemExit, match=r"--set consensus.n_seeds: 'median x4' is not a consensus \(choose"):
+        select_variant.with_settings(select_variant.CANDIDATES["median x4"], {"consensus.n_seeds": 1}, "median x4")
 
 
 def test_a_finished_runs_label_names_the_scene_seed_of_synthetic_scenes_only():
@@ -362,14 +363,16 @@ def test_error_kinds_tell_the_lag_and_the_window_from_a_stretch():
 
 @pytest.mark.parametrize("confusing", ["audio", "visual"])
 def test_error_kinds_name_the_modality_that_joined_a_misnamed_stretch(confusing):
-    """Three classes, two pure runs each, given as the sequences. One modality puts classes 0 and 1 at one point
-    (the other keeps them apart), and class 2's two runs are far from each other and from everything: eq. 3's
-    minimum joins 0 and 1, each of class 2's runs takes a cluster. Class 1's frames are misnamed, joined by the
-    confusing modality; the second class-2 run is misnamed alone (its cluster holds only its own class); both
-    class-2 clusters are one sequence each. Reading the minimum's modality from the wrong side, or counting a
-    cluster's own class as a mate, fails this."""
+    """Three classes, two pure runs each but the first, given as the sequences. One modality puts classes 0 and
+    1 at one point (the other keeps them apart), and class 2's two runs are far from each other and from
+    everything: eq. 3's minimum joins 0 and 1, each of class 2's runs takes a cluster. Class 1's runs are
+    misnamed, joined by the confusing modality; the second class-2 run is misnamed alone (its cluster holds only
+    its own class); both class-2 clusters are one sequence each. The first run's last 4 frames are class 1 in a
+    class-0 sequence: misnamed as impure, whatever joined their sequence. Reading the minimum's modality from the
+    wrong side, counting a cluster's own class as a mate, or taking an impure frame's sequence's class for its
+    own, fails this."""
     import error_kinds
-    from terrain.clustering import FeatureSwitchingClustering
+    from terrain.clustering import FeatureSwitchingClustering, HungarianMap
 
     lengths, classes = [30, 20, 20, 30, 20, 20], [0, 1, 2, 0, 1, 2]
     confused = {0: (0.0, 0.0), 1: (0.0, 0.0), "2a": (10.0, 0.0), "2b": (0.0, 10.0)}
@@ -380,14 +383,16 @@ def test_error_kinds_name_the_modality_that_joined_a_misnamed_stretch(confusing)
     X = {"audio": z["confused"], "visual": z["apart"]} if confusing == "audio" else \
         {"audio": z["apart"], "visual": z["confused"]}
     truth = np.repeat(classes, lengths)
+    truth[26:30] = 1
     runs = np.repeat(np.arange(6), lengths)
     fitted = FeatureSwitchingClustering(3, scale="median").fit(X, sequences=runs)
-    wrong = error_kinds.misnamed(truth, fitted.labels_, 3)
-    assert wrong.sum() == 60  # class 1's 40 frames and one of class 2's runs
-    split = error_kinds.stretch_split(fitted, truth, wrong, 3)
+    wrong = HungarianMap().fit(truth, fitted.labels_, 3).transform(fitted.labels_) != truth
+    assert wrong.sum() == 64  # class 1's 40 + 4 frames and one of class 2's runs
+    split = error_kinds.stretch_by(fitted, truth, wrong)
     other = "visual" if confusing == "audio" else "audio"
-    assert split == pytest.approx({f"by_{confusing}": 100 * 40 / 140, f"by_{other}": 0.0,
-                                   "alone": 100 * 20 / 140, "one_seq_clusters": 100 * 40 / 140})
+    assert split == pytest.approx({"impure": 100 * 4 / 140, f"by_{confusing}": 100 * 40 / 140, f"by_{other}": 0.0,
+                                   "alone": 100 * 20 / 140, "beyond": 0.0,
+                                   "in_one_sequence_clusters": 100 * 40 / 140})
 
 
 def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
@@ -399,11 +404,13 @@ def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
 
     lengths = [10, 10, 10, 10]
     audio = np.repeat([[0.0], [1.0], [3.0], [4.0]], lengths, axis=0)
-    visual = np.repeat([[0.0], [2.0], [0.0], [2.0]], lengths, axis=0)
+    visual = np.repeat([[0.0], [4.0], [0.0], [4.0]], lengths, axis=0)
     truth = np.repeat([0, 0, 1, 1], lengths)
     fitted = FeatureSwitchingClustering(2).fit({"audio": audio, "visual": visual},
                                                sequences=np.repeat(np.arange(4), lengths))
     got = error_kinds.class_distances(fitted, truth, 2)
-    assert got["audio"] == pytest.approx(np.array([[1.0, 3.0], [3.0, 1.0]]))
-    assert got["visual"] == pytest.approx(np.array([[2.0, 1.0], [1.0, 2.0]]))  # between: pairs 0, 2, 2, 0
-    assert got["min"] == pytest.approx(np.array([[1.0, 1.0], [1.0, 1.0]]))  # between: min(3,0) min(2,2) min(4,2) min(3,0)
+    assert got["audio"] == pytest.approx(np.array([[1.0, 3.0], [3.0, 1.0]]))  # between: 3, 4, 2, 3
+    assert got["visual"] == pytest.approx(np.array([[4.0, 2.0], [2.0, 4.0]]))  # between: 0, 4, 4, 0
+    # between, pair by pair: min(3, 0), min(4, 4), min(2, 4), min(3, 0) -> 1.5 (the minimum of the two averages
+    # would be 2.0); within: min(1, 4) -> 1.0
+    assert got["min"] == pytest.approx(np.array([[1.0, 1.5], [1.5, 1.0]]))

@@ -241,19 +241,22 @@ def test_the_pairing_rule_and_the_short_drive_warning_at_their_cut_offs():
 
 
 def test_a_drive_no_longer_than_the_lag_hears_its_last_frame_only():
-    """A 100-frame drive and an 8-frame one, lag 10: every frame of the short drive is paired with a copy of its
-    own last audio frame (not the next drive's audio, not an empty or wrapped slice), so it is one sequence with
-    one pseudo label; the long drive keeps its own sequences, none shared with the short one; it is warned of.
-    The short drive's audio changes terrain half-way, so unshifted (or wrapped) it would be two sequences."""
-    X, ids = _drives_with_a_lead((100, 8), lead=0)
-    X["audio"][100:] = np.eye(3)[np.repeat([0, 1], 4)]
+    """An 8-frame drive before a 100-frame one, lag 10: every frame of the short drive is paired with a copy of
+    its own last audio frame (not the next drive's audio, as a shift over the whole split would pair it, and not
+    an empty or wrapped slice), so it is one sequence with one pseudo label; the long drive keeps its own
+    sequences, none shared with the short one; it is warned of. The short drive's audio changes terrain half-way
+    and the next drive starts on a third terrain, so unshifted, wrapped or shifted across the drives its frames
+    would not all hear one frame."""
+    X, ids = _drives_with_a_lead((8, 100), lead=0)
+    X["audio"][:8] = np.eye(3)[np.repeat([0, 1], 4)]
+    X["audio"][8:30] = np.eye(3)[2]
     model = FeatureSwitchingClustering(3, scale="median", lag_frames=10)
-    with pytest.warns(UserWarning, match=r"1 of 2 drives .* \(frames 100-107\)"):
+    with pytest.warns(UserWarning, match=r"1 of 2 drives .* \(frames 0-7\)"):
         model.fit(X, recording_ids=ids)
     assert len(model.labels_) == 108
-    assert len(set(model.sequence_ids_[100:])) == 1 and len(set(model.labels_[100:])) == 1
-    assert model.audio_labels_[100] == model.audio_labels_[107]
-    assert not set(model.sequence_ids_[:100]) & set(model.sequence_ids_[100:])
+    assert len(set(model.sequence_ids_[:8])) == 1 and len(set(model.labels_[:8])) == 1
+    assert model.audio_labels_[0] == model.audio_labels_[7] != model.audio_labels_[8]
+    assert not set(model.sequence_ids_[:8]) & set(model.sequence_ids_[8:])
 
 
 def test_a_consensus_warns_of_a_short_drive_once_at_its_caller():
@@ -372,7 +375,7 @@ def test_a_members_warnings_are_silenced_in_its_thread_only():
         warn()
 
 
-def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
+def test_a_diagnostic_refit_is_unwarned_in_its_thread_only(monkeypatch):
     """true_run_merge_nmi refits the merge on the true runs: fewer runs than clusters would warn of a shortfall the
     run does not have, so the refit gives none of the clustering's warnings; silenced per thread (quiet.unwarned),
     not through the process-wide filters (catch_warnings there silenced every thread's warnings at once): another
@@ -388,9 +391,19 @@ def test_a_diagnostic_refit_is_unwarned_in_its_thread_only():
     fitted = FeatureSwitchingClustering(3, scale="median").fit(X)
     with pytest.warns(UserWarning, match="only 2 sequences to merge into n_clusters=3"):  # the refit, warned
         FeatureSwitchingClustering(3, scale="median").fit(X, sequences=truth)
+    seen_filters = []  # the process-wide filters while the refit runs: left as they were (no "ignore" pushed)
+    fit = FeatureSwitchingClustering.fit
+
+    def recording_fit(self, *args, **kwargs):
+        seen_filters.append(list(warnings.filters))
+        return fit(self, *args, **kwargs)
+
+    monkeypatch.setattr(FeatureSwitchingClustering, "fit", recording_fit)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        before = list(warnings.filters)
         assert 0 <= true_run_merge_nmi(fitted, X, truth) <= 100
+    assert seen_filters == [before]
 
     assert _warnings_in_turns(unwarned, lambda: warn_at_search_bound(90)) == (0, 1, 1)
     with pytest.raises(RuntimeError, match="the refit failed"):

@@ -311,8 +311,8 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     and fitting the shipped `ours` (select_variant's "median x4", merge_diagnose's run clustering) gives the NMI,
     sequence ceiling and true-run merge NMI the run logged (a wrong split, config or checkpoint in
     bench/finished_runs.py, or a candidate drifting from conf/clustering/ours.yaml, shows here), and merge_diagnose's `ours_plus` gives the logged consensus
-    and, as its members' mean, lag_diagnose's. latent_factors, error_kinds and lag_diagnose are otherwise only run through:
-    shares in range, and the true lag of the run's own scene and split. A lag estimate refused at the search bound
+    and, as its members' mean, lag_diagnose's. latent_factors, error_kinds and lag_diagnose are otherwise only run
+    through: shares in range, the route's lag frames, and the true lag of the run's own scene and split. A lag estimate refused at the search bound
     is marked and left out of the lag error, and merge_diagnose refuses a clusterer that is no eq. 3 fit by name."""
     import importlib
     import re
@@ -337,13 +337,18 @@ def test_bench_diagnostics_reproduce_the_finished_run(ours_run, monkeypatch, cap
     shares = [float(v) for v in row.strip(" |").split("|")[1:]]
     assert len(shares) >= 4 and all(-1e-6 <= v <= 100 + 1e-6 for v in shares)
 
-    # error_kinds: the shipped ours's NMI as logged, and its misnamed frames split into the three kinds
-    importlib.import_module("error_kinds").main([str(run)], only=["median x4"])
+    # error_kinds: the shipped ours's NMI as logged; the lag frames are the route's frames where the wheel is on
+    # another class than the camera shows (read from the scene itself here); the stretch errors' split covers them
+    error_kinds = importlib.import_module("error_kinds")
+    error_kinds.main([str(run)], only=["median x4"])
     row = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("| GHC") and "| median x4 |" in l)
     cells = [c.strip() for c in row.strip(" |").split("|")]
     assert float(cells[3]) == pytest.approx(logged["nmi"], abs=0.051)
-    misnamed_, lag_, window_, stretch_ = map(float, cells[4:8])
-    assert lag_ + window_ + stretch_ == pytest.approx(misnamed_, abs=0.16)
+    (_, route), = importlib.import_module("finished_runs").synthetic_runs([str(run)])
+    lag_share = float(cells[1].split(",")[0])
+    assert lag_share == pytest.approx(100 * (route.frame_wheel_class != route.frame_camera_class).mean(), abs=0.051)
+    column = dict(zip(error_kinds.COLUMNS, map(float, cells[3:])))
+    assert sum(column[c] for c in error_kinds.STRETCH_BY) == pytest.approx(column["stretch"], abs=0.3)
 
     lag = importlib.import_module("lag_diagnose")
     lag.main([str(run)], lag.ROOT / "conf" / "clustering" / "ours_plus.yaml")

@@ -231,7 +231,7 @@ def cluster(features: Mapping[str, np.ndarray], clusterer: Any, baselines: Mappi
                            member_nmi_max=float(np.max(member_nmi)))
         if result.sequence_ids is not None:
             metrics["sequence_ceiling_nmi"] = sequence_ceiling_nmi(truth, result.sequence_ids)
-        merged = true_run_merge_nmi(model, features, truth, recording_ids)  # after the baselines' threads
+        merged = true_run_merge_nmi(model, features, truth, recording_ids)
         if merged is not None:
             metrics["true_run_merge_nmi"] = merged
         if hasattr(model, "reference_distances"):  # which modality decided the merge's wrong pairs

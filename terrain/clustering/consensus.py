@@ -27,7 +27,6 @@ from terrain.clustering._validation import _is_positive_int, check_positive_int
 from terrain.clustering.agglomerative import agglomerate, join_nearest
 from terrain.clustering.lag import warn_short_drives
 from terrain.clustering import quiet
-from terrain.clustering.quiet import as_member, fitting_as_member
 from terrain.clustering.metrics import nmi
 from terrain.clustering.sequences import recording_blocks, sequence_ids
 
@@ -170,7 +169,7 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
         warn_short_drives(recording_blocks(recording_ids, n_frames), self.lag_frames_, stacklevel=3)
         few = [m.n_merged_sequences_ for m in self.members_ if self.n_clusters != "auto"
                and getattr(m, "n_merged_sequences_", self.n_clusters) < self.n_clusters]
-        if few and not fitting_as_member():  # (a consensus that is itself a member leaves it to its own)
+        if few and not quiet.fitting_as_member():  # (a consensus that is itself a member leaves it to its own)
             counts = f"{min(few)}" if min(few) == max(few) else f"{min(few)}-{max(few)}"
             quiet.warn(f"{len(few)} of {len(self.members_)} fits had only {counts} sequences to merge into "
                        f"n_clusters={self.n_clusters}: their labels have fewer clusters (the audio EM found too "
@@ -234,5 +233,5 @@ class ConsensusClustering(ClusterMixin, BaseEstimator):
 
 def _fit_member(member, X: Mapping[str, np.ndarray], recording_ids):
     """One member's fit, without the warnings the consensus gives once for all members (in its own thread)."""
-    with as_member():
+    with quiet.as_member():
         return member.fit(X, recording_ids=recording_ids)

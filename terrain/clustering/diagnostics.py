@@ -18,6 +18,21 @@ from terrain.clustering._validation import as_labels
 from terrain.clustering.metrics import nmi
 
 
+def sequence_class_table(labels_true, sequence_ids) -> np.ndarray:
+    """(n_sequences, n_classes): the frames of each ground-truth class in each sequence; its argmax over axis 1
+    is each sequence's majority class.
+
+    >>> sequence_class_table([0, 1, 1, 0], [0, 0, 0, 1]).tolist()
+    [[1, 2], [1, 0]]
+    """
+    t, s = as_labels(labels_true, "labels_true"), as_labels(sequence_ids, "sequence_ids")
+    if len(t) != len(s):
+        raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
+    table = np.zeros((int(s.max()) + 1, int(t.max()) + 1), dtype=np.int64)
+    np.add.at(table, (s, t), 1)
+    return table
+
+
 def sequence_ceiling_nmi(labels_true, sequence_ids) -> float:
     """NMI (x100) of giving every frame its sequence's majority ground-truth class.
 
@@ -27,11 +42,7 @@ def sequence_ceiling_nmi(labels_true, sequence_ids) -> float:
     100.0
     """
     t, s = as_labels(labels_true, "labels_true"), as_labels(sequence_ids, "sequence_ids")
-    if len(t) != len(s):
-        raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
-    table = np.zeros((int(s.max()) + 1, int(t.max()) + 1), dtype=np.int64)
-    np.add.at(table, (s, t), 1)
-    return nmi(t, table.argmax(1)[s])
+    return nmi(t, sequence_class_table(t, s).argmax(1)[s])
 
 
 def visual_share(audio_distances: np.ndarray, visual_distances: np.ndarray) -> float:
@@ -82,8 +93,7 @@ def merge_errors(labels_true, sequence_ids, sequence_labels, audio_distances, vi
         raise ValueError(f"distance matrices {Da.shape} / {Dv.shape} do not match {len(rows)} sequences")
     if len(np.unique(rows)) != len(rows) or rows.min() < 0 or rows.max() >= len(clusters):
         raise ValueError(f"sequences must be distinct indices into the {len(clusters)} sequences")
-    table = np.zeros((len(clusters), int(t.max()) + 1), dtype=np.int64)
-    np.add.at(table, (s, t), 1)
+    table = sequence_class_table(t, s)
     majority, frames = table.argmax(1)[rows], table.sum(1)[rows].astype(np.float64)
     upper = np.triu_indices(len(rows), k=1)
     weight = (frames[:, None] * frames[None, :])[upper]

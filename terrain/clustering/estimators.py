@@ -30,7 +30,6 @@ from terrain.clustering.structure import MEASURES as STRUCTURE_MEASURES, cluster
 from terrain.clustering.metrics import nmi
 from terrain.clustering.mixture import fit_gmm, fit_kmeans
 from terrain.clustering import quiet
-from terrain.clustering.quiet import fitting_as_member
 from terrain.clustering.sequences import merge_short_sequences, recording_blocks, sequence_ids, sequence_means
 
 LATENT_KEYS = ("audio", "visual")
@@ -498,7 +497,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
         if anchors.sum() < 2:  # too few long sequences: every reference sequence is an anchor
             anchors = reference.copy()
         self.n_merged_sequences_ = int(anchors.sum())
-        if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not fitting_as_member():
+        if self.n_clusters != "auto" and anchors.sum() < self.n_clusters and not quiet.fitting_as_member():
             why = (f"the audio EM found too few sequences; {self._more_sequences_advice()}" if sequences is None
                    else "the given sequences are too few")
             quiet.warn(f"only {int(anchors.sum())} sequences to merge into n_clusters={self.n_clusters}: the "
@@ -594,8 +593,9 @@ def true_run_merge_nmi(model, X: Mapping[str, np.ndarray], labels_true, recordin
     (the best any merge of the run's sequences can reach) it says which step loses: low, and eq. 3 joins or
     splits terrains even given pure sequences. It is no bound on the run's NMI: a true run holds every look and
     heading of its stretch, and the run's own sequences, split finer, can merge better. None for a clusterer
-    without eq. 3. The refit's warnings are not shown: it is a diagnostic (fewer true runs than clusters, say,
-    would warn of a shortfall of the run's own fit that it does not have)."""
+    without eq. 3. The clustering's own warnings are not given by the refit (terrain.clustering.quiet.unwarned,
+    in this thread only): it is a diagnostic (fewer true runs than clusters, say, would warn of a shortfall of the
+    run's own fit that it does not have). Other libraries' warnings are given as usual."""
     merger = getattr(model, "members_", [model])[0]
     if not isinstance(merger, FeatureSwitchingClustering):
         return None

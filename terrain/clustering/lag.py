@@ -19,7 +19,6 @@ from terrain.checks import is_int
 from terrain.clustering._validation import as_features
 from terrain.clustering.metrics import nmi
 from terrain.clustering import quiet
-from terrain.clustering.quiet import fitting_as_member
 
 
 @dataclass(frozen=True)
@@ -68,7 +67,7 @@ def warn_short_drives(blocks: list[slice], lag: int, stacklevel: int = 2) -> Non
     paired with copies of their last audio frame (the wheel never reached what the camera saw there), so
     their pseudo labels rest on little of their own audio. A consensus's member does not warn (terrain.clustering.
     quiet): the consensus does, once."""
-    if fitting_as_member():
+    if quiet.fitting_as_member():
         return
     short = [b for b in blocks if b.stop - b.start <= 2 * lag] if lag > 0 else []
     if short:

@@ -6,6 +6,9 @@ clustering) while other fits warn, and catch_warnings would silence (or record) 
   (short drives, too few sequences to merge) to the consensus;
 * :func:`unwarned`: a diagnostic refit (terrain.clustering.true_run_merge_nmi) gives none of them (they would
   tell of a shortfall of the refit, not of the run).
+
+Both hold in the calling thread only: a consensus fitted inside them still fits its members in joblib's threads
+(``n_jobs``), which do not inherit them (true_run_merge_nmi refits one member, in its own thread).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import warnings
 from collections.abc import Iterator
 
 _state = threading.local()
+_MEMBER, _UNWARNED = "member", "unwarned"  # the flags of _state
 
 
 @contextlib.contextmanager
@@ -31,21 +35,21 @@ def _flag(name: str) -> Iterator[None]:
 def as_member() -> contextlib.AbstractContextManager[None]:
     """Within the block, in this thread only, a fit does not give the warnings its consensus gives once for all
     of its members."""
-    return _flag("member")
+    return _flag(_MEMBER)
 
 
 def fitting_as_member() -> bool:
     """Whether this thread is inside :func:`as_member`."""
-    return getattr(_state, "member", False)
+    return getattr(_state, _MEMBER, False)
 
 
 def unwarned() -> contextlib.AbstractContextManager[None]:
     """Within the block, in this thread only, the clustering gives none of its own warnings (:func:`warn`)."""
-    return _flag("unwarned")
+    return _flag(_UNWARNED)
 
 
 def warn(message: str, stacklevel: int = 2) -> None:
     """``warnings.warn(message, UserWarning, stacklevel)`` (``stacklevel`` counted from the caller of this
     function, as warnings.warn counts it from its own caller), unless this thread is inside :func:`unwarned`."""
-    if not getattr(_state, "unwarned", False):
+    if not getattr(_state, _UNWARNED, False):
         warnings.warn(message, UserWarning, stacklevel=stacklevel + 1)
