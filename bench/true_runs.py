@@ -3,16 +3,16 @@
     .venv/bin/python bench/true_runs.py <run or multirun dir> [...] [--pairs]
 
 For every run below the given directories (as bench/select_variant.py reads them), encodes the train split,
-takes each maximal run of one true class (within a drive) as a sequence, and averages over it z_audio (shifted by
-the run's logged camera-wheel lag) and the visual side of `ours_plus`'s members (z_visual and the image
+takes each maximal run of one true class (within a drive) as a sequence, and averages over it the audio side
+(z_audio, or the MFCCs where the run logged that its audio fallback replaced it; shifted by the run's logged
+camera-wheel lag) and the visual side of `ours_plus`'s members (z_visual and the image
 statistics, joined as the estimator joins them). Each side's distance matrix between the runs is divided by its
 median (the members' `scale: median`). Per run it prints the NMI of average linkage into the scene's class count
 under each combination of the two distances: the power mean ((da^p + dv^p) / 2)^(1/p) for p in POWERS, where
 p = -inf is eq. 3's minimum, p = 1 the mean and p = 2 close to the paper's concatenation ("w/o feature
 switching"), and under each side's distance alone; then each column's mean over the runs.
 
-This merge is simpler than the estimator's (no share bound, no gate, and the visual side as `ours_plus`'s members
-read it without its audio fallback): its min column is the logged `cluster/true_run_merge_nmi` of `ours_plus`
+This merge is simpler than the estimator's (no share bound, no gate): its min column is the logged `cluster/true_run_merge_nmi` of `ours_plus`
 (terrain.clustering.true_run_merge_nmi) where those do not bind, and lets the rule be varied.
 ``--pairs`` also prints both sides' distance matrices between the runs, each run named by its class and, on a
 synthetic scene, by the look and heading of the route segment that covers most of it: which modality calls two
@@ -56,10 +56,12 @@ def power_mean(da: np.ndarray, dv: np.ndarray, p: float) -> np.ndarray:
 
 
 def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
-                   recording_ids: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The runs' ids per frame and the two sides' median-scaled distance matrices between the runs."""
+                   recording_ids: np.ndarray | None, audio_key: str = "audio"
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The runs' ids per frame and the two sides' median-scaled distance matrices between the runs (the audio side
+    read from ``features[audio_key]``: "mfcc" where the audio fallback replaced z_audio)."""
     blocks = recording_blocks(recording_ids, len(truth))
-    za = np.concatenate([shift_earlier(features["audio"][b], lag) for b in blocks])
+    za = np.concatenate([shift_earlier(features[audio_key][b], lag) for b in blocks])
     zv = joined([features["visual"], features["image_stats"]])
     ids = sequence_ids(truth, recording_ids)
     return (ids, pairwise_distances(sequence_means(za, ids), "median"),
@@ -106,8 +108,9 @@ def main(roots: list[str], pairs: bool = False) -> None:
         dm = run.datamodule
         truth = dm.labels("train")
         recordings = dm.splits["train"].recording_ids
-        ids, da, dv = true_run_sides(run.train_features(), truth, int(run.metrics["cluster"].get("lag_frames", 0)),
-                                     recordings)
+        logged = run.metrics["cluster"]
+        ids, da, dv = true_run_sides(run.train_features(), truth, int(logged.get("lag_frames", 0)), recordings,
+                                     "mfcc" if logged.get("audio_fallback") else "audio")  # the run's audio side
         scores = merge_scores(truth, ids, da, dv, dm.num_classes)
         if not totals:
             print("| run | runs | " + " | ".join(scores) + " |\n|---|---|" + "---|" * len(scores))

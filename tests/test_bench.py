@@ -322,6 +322,12 @@ def test_true_runs_scores_each_merge_rule_on_the_true_runs():
     ids2, da2, _ = true_runs.true_run_sides(features, np.zeros(len(truth), int), 0, np.repeat([0, 1], 150))
     assert ids2.max() == 1 and da2.shape == (2, 2)
     assert true_runs.power_mean(np.array([0.0, 1.0]), np.array([2.0, 1.0]), -2.0).tolist() == [0.0, 1.0]
+    # the audio fallback's side: the MFCCs, where B and C sound apart, are read in place of z_audio
+    features["mfcc"] = features["visual"] * 3
+    _, da_mfcc, _ = true_runs.true_run_sides(features, truth, 0, None, "mfcc")
+    _, as_audio, _ = true_runs.true_run_sides({**features, "audio": features["mfcc"]}, truth, 0, None)
+    np.testing.assert_array_equal(da_mfcc, as_audio)
+    assert not np.allclose(da_mfcc, da)
 
 
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
