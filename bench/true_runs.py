@@ -12,7 +12,7 @@ under each combination of the two distances: the power mean ((da^p + dv^p) / 2)^
 p = -inf is eq. 3's minimum, p = 1 the mean and p = 2 close to the paper's concatenation ("w/o feature
 switching"), and under each side's distance alone; then each column's mean over the runs.
 
-This merge is simpler than the estimator's (no share bound, no gate): its min column is the logged `cluster/true_run_merge_nmi` of `ours_plus`
+This merge is simpler than the estimator's (no share bound, anchors or gate): its min column is the logged `cluster/true_run_merge_nmi` of `ours_plus`
 (terrain.clustering.true_run_merge_nmi) where those do not bind, and lets the rule be varied.
 ``--pairs`` also prints both sides' distance matrices between the runs, each run named by its class and, on a
 synthetic scene, by the look and heading of the route segment that covers most of it: which modality calls two
@@ -68,6 +68,16 @@ def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
             pairwise_distances(sequence_means(zv, ids), "median"))
 
 
+def run_audio_key(logged: dict) -> str:
+    """The audio side a run's eq. 3 read, from its logged ``cluster`` metrics: the MFCCs where its audio fallback
+    replaced z_audio (``audio_fallback`` logged as 1), else z_audio (also where the key is absent).
+
+    >>> run_audio_key({"audio_fallback": 1.0}), run_audio_key({"audio_fallback": 0.0}), run_audio_key({})
+    ('mfcc', 'audio', 'audio')
+    """
+    return "mfcc" if logged.get("audio_fallback") else "audio"
+
+
 def rule_name(p: float) -> str:
     return "min" if p == -np.inf else f"p={p:g}"
 
@@ -110,7 +120,7 @@ def main(roots: list[str], pairs: bool = False) -> None:
         recordings = dm.splits["train"].recording_ids
         logged = run.metrics["cluster"]
         ids, da, dv = true_run_sides(run.train_features(), truth, int(logged.get("lag_frames", 0)), recordings,
-                                     "mfcc" if logged.get("audio_fallback") else "audio")  # the run's audio side
+                                     run_audio_key(logged))
         scores = merge_scores(truth, ids, da, dv, dm.num_classes)
         if not totals:
             print("| run | runs | " + " | ".join(scores) + " |\n|---|---|" + "---|" * len(scores))

@@ -328,6 +328,9 @@ def test_true_runs_scores_each_merge_rule_on_the_true_runs():
     _, as_audio, _ = true_runs.true_run_sides({**features, "audio": features["mfcc"]}, truth, 0, None)
     np.testing.assert_array_equal(da_mfcc, as_audio)
     assert not np.allclose(da_mfcc, da)
+    # ... chosen by the run's logged fallback (1.0: applied; 0.0 or not logged: z_audio)
+    assert [true_runs.run_audio_key(m) for m in ({"audio_fallback": 1.0}, {"audio_fallback": 0.0}, {})] == [
+        "mfcc", "audio", "audio"]
 
 
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
@@ -399,6 +402,34 @@ def test_error_kinds_name_the_modality_that_joined_a_misnamed_stretch(confusing)
     assert split == pytest.approx({"impure": 100 * 4 / 140, f"by_{confusing}": 100 * 40 / 140, f"by_{other}": 0.0,
                                    "alone": 100 * 20 / 140, "beyond": 0.0,
                                    "in_one_sequence_clusters": 100 * 40 / 140})
+    # a misnamed sequence with impure frames too: 3 class-2 frames in the first class-1 run are impure, the run's
+    # other 17 frames still count by the modality (counting the whole sequence there would give 20)
+    truth2 = truth.copy()
+    truth2[30:33] = 2
+    wrong2 = HungarianMap().fit(truth2, fitted.labels_, 3).transform(fitted.labels_) != truth2
+    split2 = error_kinds.stretch_by(fitted, truth2, wrong2)
+    assert split2["impure"] == pytest.approx(100 * 7 / 140)
+    assert split2[f"by_{confusing}"] == pytest.approx(100 * 37 / 140)
+
+
+def test_error_kinds_count_a_sequence_past_max_sequences_as_beyond():
+    """max_sequences=3 keeps the three longest of four pure runs in eq. 3's matrix; the shortest (class 1's
+    second run, 10 frames) joins its nearest cluster afterwards. Were it misnamed it would count as beyond, not
+    as alone or by a modality (it has no row in the matrices): here it is named wrong on purpose by its truth."""
+    import error_kinds
+    from terrain.clustering import FeatureSwitchingClustering
+
+    lengths = [30, 30, 30, 10]
+    audio = np.repeat([[0.0], [10.0], [20.0], [10.0]], lengths, axis=0)
+    runs = np.repeat(np.arange(4), lengths)
+    fitted = FeatureSwitchingClustering(3, max_sequences=3).fit({"audio": audio, "visual": audio}, sequences=runs)
+    assert fitted.n_reference_sequences_ == 3 and fitted.labels_[-1] == fitted.labels_[30]
+    truth = np.repeat([0, 1, 2, 0], lengths)  # the short run is class 0, put with class 1's run: misnamed
+    wrong = np.zeros(len(truth), dtype=bool)
+    wrong[90:] = True
+    split = error_kinds.stretch_by(fitted, truth, wrong)
+    assert split["beyond"] == pytest.approx(100 * 10 / 100)
+    assert split["by_audio"] == split["by_visual"] == split["alone"] == split["impure"] == 0.0
 
 
 def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
@@ -420,3 +451,13 @@ def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
     # between, pair by pair: min(3, 0), min(4, 4), min(2, 4), min(3, 0) -> 1.5 (the minimum of the two averages
     # would be 2.0); within: min(1, 4) -> 1.0
     assert got["min"] == pytest.approx(np.array([[1.0, 1.5], [1.5, 1.0]]))
+
+
+def test_sequence_class_table_refuses_negative_ids():
+    """np.add.at would wrap a negative id onto the last row or column without a word."""
+    from terrain.clustering.diagnostics import sequence_class_table
+
+    with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
+        sequence_class_table([0, -1], [0, 0])
+    with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
+        sequence_class_table([0, 1], [-1, 0])

@@ -28,6 +28,8 @@ def sequence_class_table(labels_true, sequence_ids) -> np.ndarray:
     t, s = as_labels(labels_true, "labels_true"), as_labels(sequence_ids, "sequence_ids")
     if len(t) != len(s):
         raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
+    if t.min() < 0 or s.min() < 0:
+        raise ValueError("labels_true and sequence_ids must be non-negative")
     table = np.zeros((int(s.max()) + 1, int(t.max()) + 1), dtype=np.int64)
     np.add.at(table, (s, t), 1)
     return table

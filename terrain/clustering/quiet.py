@@ -7,8 +7,8 @@ clustering) while other fits warn, and catch_warnings would silence (or record) 
 * :func:`unwarned`: a diagnostic refit (terrain.clustering.true_run_merge_nmi) gives none of them (they would
   tell of a shortfall of the refit, not of the run).
 
-Both hold in the calling thread only: a consensus fitted inside them still fits its members in joblib's threads
-(``n_jobs``), which do not inherit them (true_run_merge_nmi refits one member, in its own thread).
+Both hold in the calling thread only: a consensus fitted inside them with ``n_jobs`` > 1 fits its other members
+in joblib's threads, which do not inherit them (true_run_merge_nmi refits one member, in its own thread).
 """
 
 from __future__ import annotations
