@@ -114,6 +114,11 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
     "linkage": "frame_average"}
 
+# A weight on eq. 3's visual side for the shipped ours (min(da, w * dv) after the median scaling; the development
+# rule in docs/RESULTS.md, "Not measured yet", was written before any fit)
+for weight in (1.5, 2, 3):
+    CANDIDATES[f"median x4 w{weight}"] = {**CANDIDATES["median x4"], "visual_weight": weight}
+
 # ... with image statistics that do not change when the platform turns by 90 degrees: per channel the sum and the
 # absolute difference of the vertical and horizontal neighbour differences instead of the two (planks, lines and
 # tiles seen at another heading swap them). For a candidate entry "image_stats": "unoriented",

@@ -598,6 +598,27 @@ def test_bad_deciders_settings_are_refused_before_any_fit(params, message):
         FeatureSwitchingClustering(3, **params).fit(feats)
 
 
+def test_the_visual_weight_scales_the_visual_distance_eq3_reads():
+    """visual_weight multiplies the scaled visual distance before eq. 3's minimum: the matrices the fit read (and
+    its diagnostics read) are the unweighted ones times the weight, and a weight large enough lets the audio
+    decide a pair that vision joined. Not a number, zero or negative is refused by name."""
+    lengths = [20, 20, 20]
+    audio = np.repeat([[0.0], [10.0], [4.0]], lengths, axis=0)  # the third run sounds nearer the first
+    visual = np.repeat([[0.0], [10.0], [9.0]], lengths, axis=0)  # and looks like the second
+    X, runs = {"audio": audio, "visual": visual}, np.repeat(np.arange(3), lengths)
+    plain = FeatureSwitchingClustering(2, scale="median").fit(X, sequences=runs)
+    heavy = FeatureSwitchingClustering(2, scale="median", visual_weight=10.0).fit(X, sequences=runs)
+    _, da, dv = plain.reference_distances()
+    _, da10, dv10 = heavy.reference_distances()
+    np.testing.assert_allclose(da10, da)
+    np.testing.assert_allclose(dv10, 10.0 * dv)
+    assert plain.labels_[40] == plain.labels_[20] != plain.labels_[0]  # vision's 1 joins the third to the second
+    assert heavy.labels_[40] == heavy.labels_[0] != heavy.labels_[20]  # weighted, the audio's 4 is the minimum
+    for bad in (0.0, -1.0, float("nan"), "2"):
+        with pytest.raises(ValueError, match=r"visual_weight must be a positive number, got"):
+            FeatureSwitchingClustering(2, visual_weight=bad).fit(X, sequences=runs)
+
+
 def test_cluster_structure_refuses_too_few_rows():
     from terrain.clustering.structure import cluster_structure
 

@@ -82,8 +82,9 @@ class _SequenceDistance:
     matrices: ``distance(rows, cols)`` builds only the block asked for."""
 
     def __init__(self, ma: np.ndarray, mv: np.ndarray, reference: np.ndarray, scale: str, switching: bool,
-                 deciders: str = "both"):
+                 deciders: str = "both", visual_weight: float = 1.0):
         self.ma, self.mv, self.scale, self.switching, self.deciders = ma, mv, scale, switching, deciders
+        self.visual_weight = float(visual_weight)
         self.reference = np.flatnonzero(reference)
         self.audio = DistanceScale(scale).fit(ma[self.reference])
         self.visual = DistanceScale(scale).fit(mv[self.reference])
@@ -91,8 +92,11 @@ class _SequenceDistance:
 
     def parts(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The two scaled distances; a modality that may not decide (``deciders``) is infinitely far, so that
-        the minimum, the diagnostics and the join all read the other one."""
+        the minimum, the diagnostics and the join all read the other one. The visual one is weighted by
+        ``visual_weight``."""
         da, dv = self._scaled(rows, cols)
+        if self.visual_weight != 1.0:
+            dv = dv * self.visual_weight
         if self.deciders == "visual":
             da = np.full_like(da, np.inf)
         elif self.deciders == "audio":
@@ -171,6 +175,9 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
     scale : {"none", "median", "rank", "zscore"}
         How the two modalities' distances are put on one footing before they are combined (terrain/clustering/
         affinity.py); "none" is the paper's literal eq. 3.
+    visual_weight : float
+        > 0: the scaled visual distance is multiplied by it before it is combined (1: the two on the footing
+        ``scale`` gives; above 1 vision decides eq. 3's minimum less often, as its distances count larger).
     min_sequence_frames : int
         > 1 (not in the paper): EM runs shorter than this are merged into a neighbour (flicker filter).
     anchor_frames : int
@@ -305,8 +312,10 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                  visual_keys: Sequence[str] = ("visual",), deciders: str = "both", min_structure_ratio: float = 0.6,
                  structure_floor: float | None = None, structure_measure: str = "silhouette",
                  visual_selection: str = "all", audio_keys: Sequence[str] = ("audio",),
-                 audio_fallback_keys: Sequence[str] | None = None, min_audio_agreement: float = 50.0):
+                 audio_fallback_keys: Sequence[str] | None = None, min_audio_agreement: float = 50.0,
+                 visual_weight: float = 1.0):
         self.n_clusters = n_clusters
+        self.visual_weight = visual_weight
         self.audio_keys = audio_keys
         self.audio_fallback_keys = audio_fallback_keys
         self.min_audio_agreement = min_audio_agreement
@@ -408,6 +417,8 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                                  f"int, got {value!r}")
         if not is_finite_number(self.min_cluster_share) or not 0.0 <= self.min_cluster_share < 1.0:
             raise ValueError(f"min_cluster_share must be in [0, 1), got {self.min_cluster_share!r}")
+        if not is_finite_number(self.visual_weight) or self.visual_weight <= 0:
+            raise ValueError(f"visual_weight must be a positive number, got {self.visual_weight!r}")
         check_positive_int_or_none(self.max_em_frames, "max_em_frames")
         if self.proposal not in PROPOSALS:
             raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
@@ -504,7 +515,7 @@ class FeatureSwitchingClustering(ClusterMixin, BaseEstimator):
                        f"pseudo labels have {int(anchors.sum())} clusters ({why})", stacklevel=2)
         self.deciders_, self.structure_ = self._resolve_deciders(za, zv)
         distance = _SequenceDistance(ma, mv, reference, "none" if self.scale == "zscore" else self.scale,
-                                     self.switching, self.deciders_)
+                                     self.switching, self.deciders_, self.visual_weight)
         self._distance = distance
         # the reference's matrices once, for the share and the merge (the anchors are among the reference; each
         # entry depends on its pair alone, so the anchors' rows and columns are what distance(anchors) gives)
