@@ -19,8 +19,9 @@ RUN_LINE = re.compile(r"^(\S+) seed (\d+): (.*)$")
 ENTRY = re.compile(r"^(.*?) (-?[\d.]+) \(ceiling")
 
 
-def per_run(path: Path) -> dict[str, list[float]]:
-    """Candidate -> its NMI on each run of the file, in the file's run order."""
+def per_run(path: Path, scenes: list[str] | None = None) -> dict[str, list[float]]:
+    """Candidate -> its NMI on each run of the file, in the file's run order (``scenes``, where given, gets each
+    run's scene appended)."""
     scores: dict[str, list[float]] = {}
     runs = 0
     for line in path.read_text().splitlines():
@@ -28,6 +29,8 @@ def per_run(path: Path) -> dict[str, list[float]]:
         if not match:
             continue
         runs += 1
+        if scenes is not None:
+            scenes.append(match.group(1))
         for entry in match.group(3).split("; "):
             found = ENTRY.match(entry)
             if found is None:
@@ -43,7 +46,8 @@ def main() -> None:
     ap.add_argument("outputs", nargs="+", type=Path)
     ap.add_argument("--paired", nargs=2, metavar=("CANDIDATE", "REFERENCE"))
     args = ap.parse_args()
-    files = [per_run(p) for p in args.outputs]
+    scenes: list[str] = []  # each pooled run's scene, in the pooled order
+    files = [per_run(p, scenes) for p in args.outputs]
     common = [name for name in files[0] if all(name in f for f in files[1:])]
     print("| variant | " + " | ".join(f"{p.name} ({len(next(iter(f.values())))} runs)" for p, f in
                                        zip(args.outputs, files)) + " | pooled mean | pooled min | runs |")
@@ -64,6 +68,14 @@ def main() -> None:
             print(f"- {path.name}: mean {statistics.fmean(diff):+.1f}, sd {sd:.1f}, standard error "
                   f"{sd / len(diff) ** 0.5:.1f}; higher on {sum(d > 0 for d in diff)}, lower on "
                   f"{sum(d < 0 for d in diff)}, equal on {sum(d == 0 for d in diff)} of {len(diff)} runs")
+        # what a development rule also reads: runs changed by 2 or more, and each scene's mean difference
+        diff = [a - b for a, b in zip(pooled[candidate], pooled[reference])]
+        print(f"- pooled, by 2 or more: higher on {sum(d >= 2 for d in diff)}, lower on {sum(d <= -2 for d in diff)}")
+        by_scene: dict[str, list[float]] = {}
+        for scene, d in zip(scenes, diff):
+            by_scene.setdefault(scene, []).append(d)
+        print("- pooled, mean difference per scene: "
+              + ", ".join(f"{scene} {statistics.fmean(d):+.2f}" for scene, d in by_scene.items()))
 
 
 if __name__ == "__main__":

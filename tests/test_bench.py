@@ -33,6 +33,15 @@ def test_pooled_means_are_over_the_runs_and_the_pair_is_per_run(tmp_path, monkey
     assert "| a | 60.0 | 90.0 | 70.0 | 50.0 | 3 |" in out and "| b | 70.0 | 30.0 | 56.7 | 30.0 | 3 |" in out
     assert "| c |" not in out
     assert "- pooled: mean +13.3, sd 45.1, standard error 26.0; higher on 2, lower on 1, equal on 0 of 3 runs" in out
+    # a - b per run: SH +10, NSH -30, GHC +60 (by 2 or more: two higher, one lower), each scene's mean
+    assert "- pooled, by 2 or more: higher on 2, lower on 1" in out
+    assert "- pooled, mean difference per scene: SH +10.00, NSH -30.00, GHC +60.00" in out
+    # a scene in two files (SH seeds 1 and 2): its runs' mean difference, (10 + 40) / 2
+    (tmp_path / "three.md").write_text("SH seed 2: a 80.0 (ceiling 90.0); b 40.0 (ceiling 90.0)\n")
+    monkeypatch.setattr(sys, "argv", ["pool_select", str(tmp_path / "one.md"), str(tmp_path / "three.md"),
+                                      "--paired", "a", "b"])
+    pool_select.main()
+    assert "- pooled, mean difference per scene: SH +25.00, NSH -30.00" in capsys.readouterr().out
 
 
 def test_a_file_that_is_not_a_select_variant_output_is_named(tmp_path):
