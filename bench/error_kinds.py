@@ -66,6 +66,13 @@ STRETCH_BY = ("impure", "by_audio", "by_visual", "alone", "beyond")
 COLUMNS = ("nmi", "misnamed", *KINDS, *STRETCH_BY, "in_one_sequence_clusters")
 
 
+def check_route_length(run_path, route: Route, n_frames: int) -> None:
+    """Refuse, naming the run, a route of another length than its train split (before any encoding)."""
+    if len(route.frame_camera_segment) != n_frames:
+        raise SystemExit(f"{run_path}: the route has {len(route.frame_camera_segment)} frames, the train split "
+                         f"{n_frames}: not this split's route")
+
+
 def frame_kinds(wheel_class: np.ndarray, camera_class: np.ndarray, half_window: int) -> dict[str, np.ndarray]:
     """Each frame's kind (KINDS) as boolean masks that partition the frames."""
     wheel_class, camera_class = np.asarray(wheel_class), np.asarray(camera_class)
@@ -159,9 +166,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
     for run, route in synthetic_runs(roots):
         dm = run.datamodule
         truth, k, seed = dm.labels("train"), dm.num_classes, int(run.cfg.seed)
-        if len(route.frame_camera_segment) != len(truth):
-            raise SystemExit(f"{run.path}: the route has {len(route.frame_camera_segment)} frames, the train split "
-                             f"{len(truth)}: not this split's route")
+        check_route_length(run.path, route, len(truth))
         half = round(float(run.cfg.data.features.window_s) * dm.scene.fps / 2)
         kinds = frame_kinds(route.frame_wheel_class, route.frame_camera_class, half)
         features = run.train_features()

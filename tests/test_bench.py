@@ -377,6 +377,12 @@ def test_error_kinds_tell_the_lag_and_the_window_from_a_stretch():
     assert (kinds["lag"].astype(int) + kinds["window"] + kinds["stretch"] == 1).all()
     with pytest.raises(ValueError, match="wheel and camera classes differ in length: 20 vs 19"):
         error_kinds.frame_kinds(wheel, camera[:19], half_window=2)
+    # a route of another length than the run's train split is refused by run
+    from types import SimpleNamespace
+    route = SimpleNamespace(frame_camera_segment=np.zeros(20, int))
+    with pytest.raises(SystemExit, match=r"runs/GHC/0: the route has 20 frames, the train split 19: not this"):
+        error_kinds.check_route_length("runs/GHC/0", route, 19)
+    error_kinds.check_route_length("runs/GHC/0", route, 20)
 
 
 @pytest.mark.parametrize("confusing", ["audio", "visual"])
