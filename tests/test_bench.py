@@ -476,3 +476,29 @@ def test_sequence_class_table_refuses_negative_ids():
         sequence_class_table([0, -1], [0, 0])
     with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
         sequence_class_table([0, 1], [-1, 0])
+
+
+def test_texture_scale_at_scale_one_is_the_shipped_statistic_and_coarser_scales_drop_finer_texture():
+    """bench/texture_scale.py: scale 1 is image_statistics itself (else the screen's baseline is not what ships);
+    at scale 2 one-pixel stripes leave the neighbour differences but not the standard deviation; the heading gap
+    is the mean absolute difference of two segments' means, nan without a pair; a scale that leaves fewer than
+    two blocks is refused by name."""
+    import torch
+
+    import texture_scale
+    from terrain.models.components import image_statistics
+
+    images = torch.rand(2, 3, 16, 16)
+    np.testing.assert_allclose(texture_scale.pooled_statistics(images, 1), image_statistics(images), rtol=1e-6)
+    stripes = torch.zeros(1, 3, 8, 8)
+    stripes[..., ::2] = 1.0
+    fine, coarse = (texture_scale.pooled_statistics(stripes, s)[0] for s in (1, 2))
+    assert fine[9:].tolist() == [1.0] * 3 and coarse[9:].tolist() == [0.0] * 3
+    np.testing.assert_allclose(coarse[:6], fine[:6])
+    variants = texture_scale.variant_statistics(torch.rand(1, 3, 16, 16))
+    assert set(variants) == set(texture_scale.VARIANTS)
+    z = np.array([[0.0, 0.0], [2.0, 4.0], [2.0, 4.0]])
+    assert texture_scale.heading_gap(z, np.array([0, 1, 1]), [(0, 1)]) == 3.0
+    assert np.isnan(texture_scale.heading_gap(z, np.array([0, 1, 1]), []))
+    with pytest.raises(ValueError, match="leave at least 2 blocks per side, got 8"):
+        texture_scale.pooled_statistics(stripes, 8)
