@@ -55,7 +55,8 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
         return path, None
     drives = sorted(d.name for d in path.iterdir() if d.is_dir() and any((d / n).exists() for n in VIDEO_NAMES + ("frames",)))
     if drives:
-        raise SceneFormatError(f"{path}: holds drive folders ({', '.join(drives)}); give one drive's folder or video")
+        what = "split folders" if set(drives) <= {"train", "test"} else "drive folders"  # a scene's root
+        raise SceneFormatError(f"{path}: holds {what} ({', '.join(drives)}); give one drive's folder or video")
     return video_source(path), None  # raises: names what is missing
 
 

@@ -3,16 +3,20 @@ pseudo-label installation, every test frame once under DDP."""
 
 from __future__ import annotations
 
+import logging
+import re
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import soundfile as sf
 import torch
 
 from helpers import make_recorded_split
 from terrain.datamodules import TerrainDataModule
 from terrain.datamodules import features as F
 from terrain.datamodules.datamodule import UnpaddedDistributedSampler
+from terrain.datamodules.scene import SceneFormatError
 
 
 @pytest.fixture(scope="session")
@@ -128,3 +132,35 @@ def test_split_without_labels(tmp_path):
 def test_bad_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         TerrainDataModule({"name": "GHC"}, **kwargs)
+
+
+def test_test_frames_of_another_size_than_the_train_frames_are_warned(tmp_path, caplog):
+    """The fixed crop fitted on the train frames covers another field of view on test frames of another size, so
+    Table III would score another view: warned naming the test split (predict warns alike)."""
+    import shutil
+
+    from terrain.datamodules.scene import write_split
+
+    root = make_recorded_split(tmp_path / "resized", n_frames=40)
+    shutil.rmtree(root / "test")
+    data, rate = sf.read(str(root / "train" / "audio.wav"))
+    write_split(root / "test", [np.full((120, 200, 3), 90, np.uint8)] * 40, data, rate, 30.0,
+                labels=["A"] * 20 + ["B"] * 20, as_frames_folder=True)
+    dm = TerrainDataModule({"name": "resized"}, data_dir=str(tmp_path), cache_dir=None,
+                           features={"crop_size": None}, val_fraction=0.0, progress=False)
+    with caplog.at_level(logging.WARNING):
+        dm.setup()
+    assert re.search(r"resized/test: frames are 200x120 but the classifier was trained on 160x160 frames",
+                     caplog.text)
+
+
+def test_train_and_test_audio_at_two_rates_analysed_at_their_own_are_refused(tmp_path):
+    root = make_recorded_split(tmp_path / "rates", n_frames=40, rate=400)
+    data, _ = sf.read(str(root / "test" / "audio.wav"))
+    sf.write(str(root / "test" / "audio.wav"), data[::2], 200)
+    dm = TerrainDataModule({"name": "rates"}, data_dir=str(tmp_path), cache_dir=None,
+                           features={"crop_size": None, "sample_rate": None}, val_fraction=0.0, progress=False)
+    with pytest.raises(SceneFormatError, match=r"rates: with data.features.sample_rate=null each recording is "
+                                               r"analysed at its own rate, but they differ \(train/audio.wav 400 Hz, "
+                                               r"test/audio.wav 200 Hz\)"):
+        dm.setup()

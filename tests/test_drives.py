@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import make_cfg, read_csv
+from helpers import make_cfg, make_recorded_split, read_csv
 from terrain.clustering import FeatureSwitchingClustering
 from terrain.clustering.sequences import recording_blocks
 from terrain.datamodules.features import FeatureConfig, FrameStack, load_split_features
@@ -112,6 +112,9 @@ def test_predict_asks_for_one_drive(tmp_path):
     with pytest.raises(SceneFormatError, match=r"test: holds drive folders \(d1, d2\); give one drive's folder"):
         frame_source(root / "test")
     assert frame_source(root / "test" / "d1")[0] == root / "test" / "d1" / "frames"
+    scene = make_recorded_split(tmp_path / "whole")  # a scene's root: its folders are splits, not drives
+    with pytest.raises(SceneFormatError, match=r"whole: holds split folders \(test, train\); give one drive's"):
+        frame_source(scene)
 
 
 @pytest.mark.slow
@@ -429,3 +432,21 @@ def test_a_consensus_fitting_members_in_threads_warns_once():
         consensus.fit(X, recording_ids=ids)
     short = [(w.filename, str(w.message)) for w in caught if "at most twice the camera-wheel lag" in str(w.message)]
     assert len(short) == 1 and short[0][0] == __file__, short
+
+
+def test_drives_at_two_rates_analysed_at_their_own_are_refused(tmp_path):
+    """sample_rate=null analyses each recording at its own rate, so drives at 200 and 400 Hz would give MFCCs of
+    different bands, joined and standardised as one: refused naming both files; the test split, whose drives
+    share one rate, is read."""
+    root = make_drives(tmp_path / "scene", rate=400)
+    d1 = root / "train" / "d1" / "audio.wav"
+    import soundfile as sf
+
+    data, _ = sf.read(str(d1))
+    sf.write(str(d1), data[::2], 200)
+    scene = read_scene_info(root)
+    with pytest.raises(SceneFormatError, match=r"with data.features.sample_rate=null each recording is analysed at "
+                                               r"its own rate, but they differ \(train/d1/audio.wav 200 Hz, "
+                                               r"train/d2/audio.wav 400 Hz\)"):
+        load_split_features(scene, "train", FeatureConfig(crop_size=None, sample_rate=None), None)
+    assert load_split_features(scene, "test", FeatureConfig(crop_size=None, sample_rate=None), None).n_frames == 90

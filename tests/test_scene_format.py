@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import re
 from pathlib import Path
 
@@ -213,3 +214,85 @@ def test_atomic_directory_discards_on_error(tmp_path):
             (tmp / "half.txt").write_text("half")
             raise RuntimeError("boom")
     assert not target.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_a_frame_rate_that_drifts_over_the_video_is_refused(tmp_path):
+    """29.97 fps recorded, 30 in scene.yaml: within 1 %, but over 1,100 frames the clocks drift apart by more than
+    a frame (0.04 s; 0.6 s after ten minutes). The old 1 % rule let it through; a few frames at the same pair of
+    rates drift less than a frame and pass."""
+    root = make_recorded_split(tmp_path / "s", n_frames=1100, fps=29.97, frames_folder=False, size=(32, 32))
+    write_yaml(root, "name: s\nfps: 30\nclasses: [A, B]\n")
+    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 29.970 fps but scene.yaml says 30; "
+                                               r"over its 1100 frames the two clocks drift 0.04 s apart"):
+        load(root)
+    short = make_recorded_split(tmp_path / "short", n_frames=30, fps=29.97, frames_folder=False, size=(32, 32))
+    write_yaml(short, "name: short\nfps: 30\nclasses: [A, B]\n")
+    assert load(short).mfcc.shape == (30, 26)
+
+
+def _truncated_avi(split_dir: Path, n_frames: int, keep: float) -> None:
+    """An MJPG video.avi of n_frames in place of the split's frames/, cut to the first ``keep`` of its bytes."""
+    import shutil
+
+    import cv2
+
+    shutil.rmtree(split_dir / "frames")
+    path = split_dir / "video.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 64))
+    rng = np.random.default_rng(0)
+    for _ in range(n_frames):
+        writer.write(rng.integers(0, 255, (64, 64, 3), dtype=np.uint8))
+    writer.release()
+    data = path.read_bytes()
+    path.write_bytes(data[:int(len(data) * keep)])
+
+
+def test_a_truncated_video_is_refused_by_name(tmp_path):
+    """A video cut short decodes fewer frames than its container lists: refused naming the video, not taken as a
+    short recording (nor blamed on labels.csv's row count)."""
+    root = make_recorded_split(tmp_path / "s", n_frames=120)
+    _truncated_avi(root / "train", 120, keep=0.5)
+    with pytest.raises(SceneFormatError, match=r"video.avi: the container lists 120 frames but only \d+ could be "
+                                               r"decoded; the file is truncated or corrupt"):
+        load(root)
+
+
+def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
+    """A frame short is an estimate's rounding (nothing said), a few frames short a warning, more than a second's
+    frames an error; a container that lists no count is not checked."""
+    from terrain.datamodules.scene import check_decoded_count
+
+    video = Path("video.mp4")
+    with caplog.at_level(logging.WARNING):
+        check_decoded_count(video, 299, 300, 30.0)
+        check_decoded_count(video, 100, 0, 30.0)
+        assert not caplog.text
+        check_decoded_count(video, 290, 300, 30.0)
+    assert "video.mp4: the container lists 300 frames but 290 were decoded" in caplog.text
+    with pytest.raises(SceneFormatError, match=r"video.mp4: the container lists 300 frames but only 269 could be"):
+        check_decoded_count(video, 269, 300, 30.0)
+
+
+def test_two_audio_files_in_a_split_are_refused(tmp_path):
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    data, rate = sf.read(str(root / "train" / "audio.wav"))
+    sf.write(str(root / "train" / "audio.flac"), data, rate)
+    with pytest.raises(SceneFormatError, match=r"train: holds audio.wav and audio.flac; a split has one audio file"):
+        load(root)
+
+
+def test_labels_saved_with_a_byte_order_mark_are_read(tmp_path):
+    """A spreadsheet's "CSV UTF-8" starts the file with a BOM; the header is still 'frame,label'."""
+    root = make_recorded_split(tmp_path / "s", n_frames=30)
+    path = root / "train" / "labels.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load(root).labels.tolist() == [0] * 15 + [1] * 15
+
+
+def test_a_window_longer_than_the_fft_at_the_files_own_rate_is_refused_by_name(tmp_path):
+    """sample_rate=null on 48 kHz audio: the 2.8 s window is 134,400 samples, over n_fft = 65,536. Refused before
+    any frame is decoded, naming the audio file (it was a bare ValueError after decoding)."""
+    root = make_recorded_split(tmp_path / "s", n_frames=30, rate=48000)
+    with pytest.raises(SceneFormatError, match=r"audio.wav: at 48000 Hz a 2.8 s window holds 134400 samples, more "
+                                               r"than n_fft=65536"):
+        load(root, cfg=FeatureConfig(crop_size=None, sample_rate=None))

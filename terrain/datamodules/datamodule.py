@@ -29,8 +29,8 @@ import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from terrain.checks import is_finite_number, is_int
-from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, ensure_cached,
-                                          join_recordings, read_cached, recording_features)
+from terrain.datamodules.features import (FeatureConfig, SplitFeatures, cache_entry, check_one_audio_rate,
+                                          ensure_cached, join_recordings, read_cached, recording_features)
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import SceneFormatError, SceneInfo, read_scene_info, split_recordings
 from terrain.io import remove_stale_temporaries
@@ -145,6 +145,7 @@ class TerrainDataModule(L.LightningDataModule):
         if self._entries is not None:
             return
         self.scene = read_scene_info(self._scene_dir())
+        check_one_audio_rate(self.scene, self.feature_cfg)
         entries: dict[Path, Path | None] = {}  # each recording (split or drive) -> its cache entry, or None: in memory
         for split in ("train", "test"):
             for recording in split_recordings(self.scene, split):
@@ -178,6 +179,10 @@ class TerrainDataModule(L.LightningDataModule):
         self.preprocessing = ImagePreprocessing(self.feature_cfg.crop_size, self.feature_cfg.image_size,
                                                 tuple(float(v) for v in mean), tuple(float(v) for v in std),
                                                 train.frame_size)
+        test_size = self.splits["test"].frame_size  # the test frames meet the train split's fixed crop too
+        if test_size is not None and (warning := self.preprocessing.field_of_view_warning(
+                np.zeros((test_size[1], test_size[0], 0), np.uint8), self.scene.split_dir("test"))):
+            log.warning(warning)
         self._mfcc_norm = {s: ((f.mfcc - self.mfcc_mean) / self.mfcc_std).astype(np.float32)
                            for s, f in self.splits.items()}
         n = train.n_frames

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Iterable
 
 import numpy as np
+import soundfile
 import torch
 import torchaudio
 from tqdm.auto import tqdm
@@ -115,6 +116,10 @@ def check_audio_rate(path: Path, rate: int, cfg: FeatureConfig) -> None:
     """
     feature_rate = cfg.sample_rate or rate
     window = int(round(cfg.window_s * feature_rate))
+    if window > cfg.n_fft:
+        raise SceneFormatError(f"{path}: at {feature_rate} Hz a {cfg.window_s:g} s window holds {window} samples, more "
+                               f"than n_fft={cfg.n_fft}; set data.features.sample_rate to a lower rate (default "
+                               "22050) or raise data.features.n_fft")
     if window < 2 * cfg.n_mels:
         raise SceneFormatError(f"{path}: at {feature_rate} Hz a {cfg.window_s:g} s window holds {window} samples, "
                                f"too few for {cfg.n_mels} mel filters (at least {2 * cfg.n_mels}): the recording's "
@@ -588,8 +593,30 @@ def recording_features(scene: SceneInfo, recording: Path, cfg: FeatureConfig, ca
     return read_recording(scene, recording, *extract_recording(scene, recording, cfg, progress))
 
 
+def check_one_audio_rate(scene: SceneInfo, cfg: FeatureConfig, splits: Iterable[str] = ("train", "test")) -> None:
+    """With ``sample_rate=None`` every recording is analysed at its own rate, so its mel filters span its own band:
+    recordings of one scene at different rates would give MFCCs that mean different things, standardised and
+    clustered together. Refused, naming each file's rate (an unreadable file is left to its own check)."""
+    if cfg.sample_rate is not None:
+        return
+    rates = {}
+    for split in splits:
+        for recording in split_recordings(scene, split):
+            path = audio_path(recording)
+            try:
+                rates[path] = soundfile.info(str(path)).samplerate
+            except (RuntimeError, soundfile.LibsndfileError):
+                continue
+    if len(set(rates.values())) > 1:
+        listed = ", ".join(f"{p.relative_to(scene.root)} {r} Hz" for p, r in rates.items())
+        raise SceneFormatError(f"{scene.root}: with data.features.sample_rate=null each recording is analysed at its "
+                               f"own rate, but they differ ({listed}); their MFCCs would cover different bands. "
+                               "Resample them to one rate, or set data.features.sample_rate")
+
+
 def load_split_features(scene: SceneInfo, split: str, cfg: FeatureConfig, cache_dir: str | Path | None,
                         progress: bool = False) -> SplitFeatures:
     """Features of one split: its recording, or its drives joined in name order (docs/DATASET.md)."""
+    check_one_audio_rate(scene, cfg, (split,))
     return join_recordings(scene.split_dir(split), [recording_features(scene, r, cfg, cache_dir, progress)
                                                     for r in split_recordings(scene, split)])

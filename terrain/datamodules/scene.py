@@ -25,6 +25,9 @@ import soundfile as sf
 import yaml
 
 from terrain.checks import is_finite_number, is_int
+from terrain.log import RankedLogger
+
+log = RankedLogger(__name__)
 
 SPLITS = ("train", "test")
 VIDEO_NAMES = ("video.mp4", "video.avi", "video.mkv", "video.mov")
@@ -210,11 +213,9 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
         if not cap.isOpened():
             raise SceneFormatError(f"{source}: OpenCV cannot open this video (unreadable or unsupported container)")
         container_fps = cap.get(cv2.CAP_PROP_FPS)
-        if fps is not None and container_fps > 0 and abs(container_fps - fps) > 0.01 * fps:
-            raise SceneFormatError(
-                f"{source}: the container says {container_fps:.3f} fps but scene.yaml says {fps:g}; "
-                "fix scene.yaml (a wrong rate would misalign audio and video)"
-            )
+        listed = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))  # the container's count (an estimate in some formats)
+        if fps is not None and container_fps > 0:
+            check_frame_rate(source, container_fps, fps, listed)
         n = 0
         while True:
             ok, frame = cap.read()
@@ -224,14 +225,50 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
             yield frame if bgr else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if n == 0:
             raise SceneFormatError(f"{source}: the video holds no decodable frames")
+        if fps is not None and container_fps > 0:
+            check_frame_rate(source, container_fps, fps, n)
+        check_decoded_count(source, n, listed, fps or container_fps)
     finally:
         cap.release()
+
+
+def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: int) -> None:
+    """Refuse a video whose container rate disagrees with scene.yaml's by more than 1 %, or by enough that over
+    its ``n_frames`` frames the two clocks drift apart by more than one frame (29.97 against 30 fps: 0.6 s after
+    ten minutes, beyond which every MFCC window would be taken from the wrong stretch of audio)."""
+    drift_s = max(n_frames, 0) * abs(1 / container_fps - 1 / fps)
+    if abs(container_fps - fps) > 0.01 * fps or drift_s > 1 / fps:
+        raise SceneFormatError(
+            f"{source}: the container says {container_fps:.3f} fps but scene.yaml says {fps:g}; over its "
+            f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; fix scene.yaml's fps (a wrong rate "
+            "would misalign audio and video)"
+        )
+
+
+def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
+    """Refuse a video that decodes more than a second's frames, and more than 1 %, short of the count its
+    container lists (a truncated or corrupt file: its end is missing, or a lost frame shifts every later one
+    against the audio); warn where fewer are missing (some containers list only an estimate from the duration)."""
+    missing = listed - decoded
+    if listed <= 0 or missing < 2:  # no count listed, or an estimate off by one
+        return
+    if missing > max(2, fps, 0.01 * listed):
+        raise SceneFormatError(f"{source}: the container lists {listed} frames but only {decoded} could be decoded; "
+                               "the file is truncated or corrupt (re-export it, or cut the recording to what "
+                               "decodes)")
+    log.warning("%s: the container lists %d frames but %d were decoded; a lost frame in the middle would shift "
+                "every later one against the audio", source, listed, decoded)
 
 
 # ---------------------------------------------------------------------------------------------------- audio
 
 
 def audio_path(split_dir: Path) -> Path:
+    """The split's audio file (exactly one of AUDIO_NAMES)."""
+    found = [split_dir / n for n in AUDIO_NAMES if (split_dir / n).exists()]
+    if len(found) > 1:
+        raise SceneFormatError(f"{split_dir}: holds {' and '.join(p.name for p in found)}; a split has one audio "
+                               "file, remove the others")
     return _find_one(split_dir, AUDIO_NAMES, "audio")
 
 
@@ -341,7 +378,7 @@ def read_labels(path: Path, classes: Sequence[str], n_frames: int) -> np.ndarray
         raise SceneFormatError(f"{path}: labels file missing")
     index = {name: i for i, name in enumerate(classes)}
     try:
-        with path.open(newline="", encoding="utf-8") as f:
+        with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's "CSV UTF-8" starts with a BOM
             rows = list(csv.reader(f))
     except UnicodeDecodeError as err:
         raise SceneFormatError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}); save labels.csv as "
