@@ -115,8 +115,8 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     "linkage": "frame_average"}
 
 # A weight on eq. 3's visual side for the shipped ours (min(da, w * dv) after the median scaling; the development
-# rule in docs/RESULTS.md, "Not measured yet", was written before any fit)
-for weight in (1.5, 2, 3):
+# rules in docs/RESULTS.md, "Not measured yet", were written before any fit: above 1, then below)
+for weight in (1.5, 2, 3, 0.67, 0.5, 0.33):
     CANDIDATES[f"median x4 w{weight}"] = {**CANDIDATES["median x4"], "visual_weight": weight}
 
 # ... with image statistics that do not change when the platform turns by 90 degrees: per channel the sum and the
