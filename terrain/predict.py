@@ -53,10 +53,13 @@ def frame_source(path: Path) -> tuple[Path, float | None]:
         return source, fps
     if any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
         return path, None
+    if (path / "scene.yaml").is_file():  # a scene's root
+        splits = sorted(d.name for d in path.iterdir() if d.is_dir())
+        raise SceneFormatError(f"{path}: a scene's root (splits: {', '.join(splits)}); give a split folder "
+                               f"({path.name}/test), one drive of it, or a video")
     drives = sorted(d.name for d in path.iterdir() if d.is_dir() and any((d / n).exists() for n in VIDEO_NAMES + ("frames",)))
     if drives:
-        what = "split folders" if set(drives) <= {"train", "test"} else "drive folders"  # a scene's root
-        raise SceneFormatError(f"{path}: holds {what} ({', '.join(drives)}); give one drive's folder or video")
+        raise SceneFormatError(f"{path}: holds drive folders ({', '.join(drives)}); give one drive's folder or video")
     return video_source(path), None  # raises: names what is missing
 
 

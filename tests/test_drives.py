@@ -113,8 +113,12 @@ def test_predict_asks_for_one_drive(tmp_path):
         frame_source(root / "test")
     assert frame_source(root / "test" / "d1")[0] == root / "test" / "d1" / "frames"
     scene = make_recorded_split(tmp_path / "whole")  # a scene's root: its folders are splits, not drives
-    with pytest.raises(SceneFormatError, match=r"whole: holds split folders \(test, train\); give one drive's"):
+    with pytest.raises(SceneFormatError, match=r"whole: a scene's root \(splits: test, train\); give a split "
+                                               r"folder \(whole/test\), one drive of it, or a video"):
         frame_source(scene)
+    drives_scene = make_drives(tmp_path / "ds")  # a root whose splits hold drives: no video in train/ itself
+    with pytest.raises(SceneFormatError, match=r"ds: a scene's root \(splits: test, train\)"):
+        frame_source(drives_scene)
 
 
 @pytest.mark.slow

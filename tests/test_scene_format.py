@@ -131,7 +131,7 @@ def test_unreadable_frame(tmp_path):
 def test_container_fps_disagrees(tmp_path):
     root = make_recorded_split(tmp_path / "s", n_frames=30, frames_folder=False)
     write_yaml(root, "name: s\nfps: 25\nclasses: [A, B]\n")
-    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 30.000 fps but scene.yaml says 25"):
+    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 30 fps but scene.yaml says 25; .*set fps: 30 in scene.yaml"):
         load(root)
 
 
@@ -222,8 +222,9 @@ def test_a_frame_rate_that_drifts_over_the_video_is_refused(tmp_path):
     rates drift less than a frame and pass."""
     root = make_recorded_split(tmp_path / "s", n_frames=1100, fps=29.97, frames_folder=False, size=(32, 32))
     write_yaml(root, "name: s\nfps: 30\nclasses: [A, B]\n")
-    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 29.970 fps but scene.yaml says 30; "
-                                               r"over its 1100 frames the two clocks drift 0.04 s apart"):
+    with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 29.97\d* fps but scene.yaml says "
+                                               r"30; over its 1100 frames the two clocks drift 0.04 s apart; set "
+                                               r"fps: 29.97\d* in scene.yaml"):
         load(root)
     short = make_recorded_split(tmp_path / "short", n_frames=30, fps=29.97, frames_folder=False, size=(32, 32))
     write_yaml(short, "name: short\nfps: 30\nclasses: [A, B]\n")
@@ -247,19 +248,21 @@ def _truncated_avi(split_dir: Path, n_frames: int, keep: float) -> None:
     path.write_bytes(data[:int(len(data) * keep)])
 
 
-def test_a_truncated_video_is_refused_by_name(tmp_path):
-    """A video cut short decodes fewer frames than its container lists: refused naming the video, not taken as a
-    short recording (nor blamed on labels.csv's row count)."""
+def test_a_truncated_video_is_warned_of_by_name_and_its_labels_refused(tmp_path, caplog):
+    """A video cut short decodes fewer frames than its container lists: warned of naming the video (the count
+    alone is not refused: some containers only estimate it), and a labelled split is then refused by its
+    labels' row count, not taken as a short recording."""
     root = make_recorded_split(tmp_path / "s", n_frames=120)
     _truncated_avi(root / "train", 120, keep=0.5)
-    with pytest.raises(SceneFormatError, match=r"video.avi: the container lists 120 frames but only \d+ could be "
-                                               r"decoded; the file is truncated or corrupt"):
+    with caplog.at_level(logging.WARNING), pytest.raises(SceneFormatError, match=r"labels.csv"):
         load(root)
+    assert re.search(r"video.avi: the container lists 120 frames but \d+ were decoded \(\d+\.\d s fewer\)",
+                     caplog.text)
 
 
 def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
-    """A frame short is an estimate's rounding (nothing said), a few frames short a warning, more than a second's
-    frames an error; a container that lists no count is not checked."""
+    """A frame short is an estimate's rounding (nothing said), more a warning with the time missing; a container
+    that lists no count is not checked."""
     from terrain.datamodules.scene import check_decoded_count
 
     video = Path("video.mp4")
@@ -267,10 +270,78 @@ def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
         check_decoded_count(video, 299, 300, 30.0)
         check_decoded_count(video, 100, 0, 30.0)
         assert not caplog.text
-        check_decoded_count(video, 290, 300, 30.0)
-    assert "video.mp4: the container lists 300 frames but 290 were decoded" in caplog.text
-    with pytest.raises(SceneFormatError, match=r"video.mp4: the container lists 300 frames but only 269 could be"):
-        check_decoded_count(video, 269, 300, 30.0)
+        check_decoded_count(video, 270, 300, 30.0)
+    assert "video.mp4: the container lists 300 frames but 270 were decoded (1.0 s fewer)" in caplog.text
+
+
+def test_frames_stamped_off_their_index_are_refused():
+    """Frames are paired with audio by index / fps: a frame whose timestamp is more than a frame period from
+    that (lost frames, a variable rate) is refused naming it; jitter under a period, a clock that starts later
+    than 0 and a backend without timestamps (all 0) pass."""
+    from terrain.datamodules.scene import FrameTimes
+
+    video = Path("video.mp4")
+    jitter = FrameTimes(video, 30.0)
+    for i in range(100):
+        jitter.check(i, 500.0 + i * 1000 / 30 + (10.0 if i % 2 else -10.0))
+    unstamped = FrameTimes(video, 30.0)
+    for i in range(100):
+        unstamped.check(i, 0.0)
+    lost = FrameTimes(video, 30.0)
+    for i in range(40):
+        lost.check(i, i * 1000 / 30)
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s after the first, but as "
+                                               r"frame 40 at 30 fps it stands for 1.333 s: the video has a variable "
+                                               r"frame rate or lost frames"):
+        lost.check(40, 42 * 1000 / 30)  # two frames lost before it
+
+
+class _Capture:
+    """cv2.VideoCapture with the frame count hidden and/or the timestamps replaced (what a container that lists
+    no count, or a video with lost frames, reports)."""
+
+    real = None
+
+    def __init__(self, path, stamp=None, hide_count=False):
+        self.cap, self.stamp, self.hide_count, self.index = self.real(path), stamp, hide_count, -1
+
+    def isOpened(self):
+        return self.cap.isOpened()
+
+    def get(self, prop):
+        import cv2
+
+        if prop == cv2.CAP_PROP_FRAME_COUNT and self.hide_count:
+            return 0.0
+        if prop == cv2.CAP_PROP_POS_MSEC and self.stamp is not None:
+            return self.stamp(self.index)
+        return self.cap.get(prop)
+
+    def read(self):
+        ok, frame = self.cap.read()
+        self.index += ok
+        return ok, frame
+
+    def release(self):
+        self.cap.release()
+
+
+def test_iter_frames_checks_the_timestamps_and_the_drift_after_decoding(tmp_path, monkeypatch):
+    """The wiring of both checks in iter_frames: lost frames (stamps jump by two periods at frame 20) are
+    refused; a container that lists no frame count and a backend without timestamps still have the drift checked
+    on the decoded count (with timestamps, FrameTimes finds the drift first)."""
+    import cv2
+
+    root = make_recorded_split(tmp_path / "s", n_frames=1100, fps=29.97, frames_folder=False, size=(32, 32))
+    video = root / "train" / "video.mp4"
+    _Capture.real = cv2.VideoCapture
+    monkeypatch.setattr(cv2, "VideoCapture",
+                        lambda p: _Capture(p, stamp=lambda i: (i + 2 * (i >= 20)) * 1000 / 29.97))
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 20 is stamped"):
+        list(iter_frames(video, 29.97))
+    monkeypatch.setattr(cv2, "VideoCapture", lambda p: _Capture(p, stamp=lambda i: 0.0, hide_count=True))
+    with pytest.raises(SceneFormatError, match=r"over its 1100 frames the two clocks drift 0.04 s apart"):
+        list(iter_frames(video, 30.0))
 
 
 def test_two_audio_files_in_a_split_are_refused(tmp_path):

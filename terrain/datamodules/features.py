@@ -61,8 +61,9 @@ log = RankedLogger(__name__)
 
 # Bump when the feature code changes meaning: it is part of every cache key. 2: audio streamed in blocks (the
 # resampled length is now the exact ceil(new * n / orig); torchaudio's float32 ceil could differ by a few samples
-# beyond 2^24 of them, ~13 min at 22,050 Hz, which moved the reflected last frames).
-FEATURE_VERSION = 2
+# beyond 2^24 of them, ~13 min at 22,050 Hz, which moved the reflected last frames). 3: videos are checked for
+# clock drift against scene.yaml's fps and for frames stamped off their index (an entry made before was not).
+FEATURE_VERSION = 3
 
 
 @dataclass(frozen=True)

@@ -216,18 +216,22 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
         listed = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))  # the container's count (an estimate in some formats)
         if fps is not None and container_fps > 0:
             check_frame_rate(source, container_fps, fps, listed)
+        rate = fps or container_fps  # the rate frames are paired with audio at
+        frame_times = FrameTimes(source, rate) if rate > 0 else None
         n = 0
         while True:
             ok, frame = cap.read()
             if not ok:
                 break
+            if frame_times is not None:
+                frame_times.check(n, cap.get(cv2.CAP_PROP_POS_MSEC))
             n += 1
             yield frame if bgr else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if n == 0:
             raise SceneFormatError(f"{source}: the video holds no decodable frames")
         if fps is not None and container_fps > 0:
             check_frame_rate(source, container_fps, fps, n)
-        check_decoded_count(source, n, listed, fps or container_fps)
+        check_decoded_count(source, n, listed, rate)
     finally:
         cap.release()
 
@@ -238,26 +242,51 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
     ten minutes, beyond which every MFCC window would be taken from the wrong stretch of audio)."""
     drift_s = max(n_frames, 0) * abs(1 / container_fps - 1 / fps)
     if abs(container_fps - fps) > 0.01 * fps or drift_s > 1 / fps:
+        # the rate in full: over a long drive a rounded one would drift past a frame again
         raise SceneFormatError(
-            f"{source}: the container says {container_fps:.3f} fps but scene.yaml says {fps:g}; over its "
-            f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; fix scene.yaml's fps (a wrong rate "
-            "would misalign audio and video)"
+            f"{source}: the container says {container_fps:.10g} fps but scene.yaml says {fps:g}; over its "
+            f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; set fps: {container_fps:.10g} in "
+            "scene.yaml (a wrong rate would misalign audio and video)"
         )
 
 
+class FrameTimes:
+    """Checks each decoded frame's timestamp against the time its index stands for (index / fps), which is how
+    frames are paired with audio. A variable-frame-rate video (phones drop frames in low light) or one with lost
+    frames drifts from it; refused once a frame is more than one frame period off, naming the frame. A backend
+    that gives no timestamps (all zero) is not checked."""
+
+    def __init__(self, source: Path, fps: float):
+        self.source, self.period_ms, self.first_ms, self.stamped = source, 1000.0 / fps, None, False
+
+    def check(self, index: int, time_ms: float) -> None:
+        if self.first_ms is None:
+            self.first_ms = time_ms
+            return
+        elapsed = time_ms - self.first_ms  # from the first frame: a container may start its clock later than 0
+        self.stamped = self.stamped or elapsed > 0
+        if not self.stamped:
+            return
+        expected = index * self.period_ms
+        if abs(elapsed - expected) > self.period_ms:
+            raise SceneFormatError(
+                f"{self.source}: frame {index} is stamped {elapsed / 1000:.3f} s after the first, but as frame "
+                f"{index} at {1000 / self.period_ms:g} fps it stands for {expected / 1000:.3f} s: the video has a "
+                "variable frame rate or lost frames, so frames would be paired with the wrong audio; re-encode it "
+                f"at a constant rate (e.g. ffmpeg -i IN -vf fps={1000 / self.period_ms:g} OUT)")
+
+
 def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
-    """Refuse a video that decodes more than a second's frames, and more than 1 %, short of the count its
-    container lists (a truncated or corrupt file: its end is missing, or a lost frame shifts every later one
-    against the audio); warn where fewer are missing (some containers list only an estimate from the duration)."""
+    """Warn when a video decodes 2 or more frames short of the count its container lists: a file cut short has
+    lost its end (the frames that decode stay paired with the right audio, and frame timestamps catch a gap in
+    the middle, FrameTimes), but the count is only an estimate from the duration in some containers (MKV, whose
+    duration can include a longer audio track), so a shortfall alone is not refused. A labelled split cut short
+    is refused by labels.csv's row count."""
     missing = listed - decoded
     if listed <= 0 or missing < 2:  # no count listed, or an estimate off by one
         return
-    if missing > max(2, fps, 0.01 * listed):
-        raise SceneFormatError(f"{source}: the container lists {listed} frames but only {decoded} could be decoded; "
-                               "the file is truncated or corrupt (re-export it, or cut the recording to what "
-                               "decodes)")
-    log.warning("%s: the container lists %d frames but %d were decoded; a lost frame in the middle would shift "
-                "every later one against the audio", source, listed, decoded)
+    log.warning("%s: the container lists %d frames but %d were decoded (%.1f s fewer); if the file was cut short "
+                "or is corrupt its end is missing, re-export it", source, listed, decoded, missing / fps)
 
 
 # ---------------------------------------------------------------------------------------------------- audio
