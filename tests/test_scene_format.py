@@ -275,25 +275,28 @@ def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
 
 
 def test_frames_stamped_off_their_index_are_refused():
-    """Frames are paired with audio by index / fps: a frame whose timestamp is more than a frame period from
-    that (lost frames, a variable rate) is refused naming it; jitter under a period, a clock that starts later
-    than 0 and a backend without timestamps (all 0) pass."""
+    """Frames are paired with audio by index / fps: two frames in a row more than 1.5 frame periods from that
+    (lost frames, a variable rate) are refused naming the first. What OpenCV's FFmpeg backend reports for
+    ordinary constant-rate videos passes: jitter, a clock that starts later than 0, a first frame stamped with
+    its decode time (negative), last B-frames stamped 0, one stray stamp, and no timestamps at all."""
     from terrain.datamodules.scene import FrameTimes
 
-    video = Path("video.mp4")
-    jitter = FrameTimes(video, 30.0)
-    for i in range(100):
-        jitter.check(i, 500.0 + i * 1000 / 30 + (10.0 if i % 2 else -10.0))
-    unstamped = FrameTimes(video, 30.0)
-    for i in range(100):
-        unstamped.check(i, 0.0)
-    lost = FrameTimes(video, 30.0)
-    for i in range(40):
-        lost.check(i, i * 1000 / 30)
-    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s after the first, but as "
-                                               r"frame 40 at 30 fps it stands for 1.333 s: the video has a variable "
-                                               r"frame rate or lost frames"):
-        lost.check(40, 42 * 1000 / 30)  # two frames lost before it
+    video, period = Path("video.mp4"), 1000 / 30
+
+    def feed(stamps):
+        times = FrameTimes(video, 30.0)
+        for i, t in enumerate(stamps):
+            times.check(i, t)
+
+    feed([500.0 + i * period + (10.0 if i % 2 else -10.0) for i in range(100)])  # jitter, a late start
+    feed([0.0] * 100)  # no timestamps
+    feed([-2 * period] + [i * period for i in range(1, 100)])  # frame 0 stamped with its (negative) decode time
+    feed([i * period for i in range(98)] + [0.0, 0.0])  # the last B-frames without a pts
+    feed([i * period + (3 * period if i == 50 else 0.0) for i in range(100)])  # one stray stamp
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s into the video, but as "
+                                               r"frame 40 at 30 fps it stands for 1.333 s \(and the frames after "
+                                               r"it too\): the video has a variable frame rate or lost frames"):
+        feed([i * period for i in range(40)] + [(i + 2) * period for i in range(40, 100)])  # two frames lost
 
 
 class _Capture:

@@ -251,29 +251,55 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
 
 
 class FrameTimes:
-    """Checks each decoded frame's timestamp against the time its index stands for (index / fps), which is how
-    frames are paired with audio. A variable-frame-rate video (phones drop frames in low light) or one with lost
-    frames drifts from it; refused once a frame is more than one frame period off, naming the frame. A backend
-    that gives no timestamps (all zero) is not checked."""
+    """Checks each decoded frame's timestamp against the time its index stands for (index / fps, from the
+    video's start), which is how frames are paired with audio. A variable-frame-rate video (phones drop frames in
+    low light) or one with lost frames drifts from it: refused once two frames in a row are more than 1.5 frame
+    periods off, naming the first.
+
+    OpenCV's FFmpeg backend stamps some frames unreliably (it falls back to the decode time where a frame's pts
+    is 0 or missing, and returns 0 where there is none): the first frame's stamp is not used, the start is the
+    median of the next few frames' offsets, and stamps that are 0 or do not increase are skipped (an AVI's or
+    MPEG-PS's last B-frames read 0). A backend without timestamps (all 0) is not checked."""
+
+    ANCHOR_FRAMES = 5  # frames 1..5 set the start
+    TOLERANCE = 1.5  # frame periods: a lost frame is one period, rounding of a 1 ms time base well under half
 
     def __init__(self, source: Path, fps: float):
-        self.source, self.period_ms, self.first_ms, self.stamped = source, 1000.0 / fps, None, False
+        self.source, self.fps, self.period_ms = source, fps, 1000.0 / fps
+        self.pending: list[tuple[int, float]] = []  # frames stamped before the start is set
+        self.start_ms: float | None = None
+        self.last_ms = 0.0
+        self.first_off: tuple[int, float] | None = None  # the first frame of a run of frames off
 
     def check(self, index: int, time_ms: float) -> None:
-        if self.first_ms is None:
-            self.first_ms = time_ms
+        if index == 0 or time_ms <= self.last_ms:  # see the class docstring
             return
-        elapsed = time_ms - self.first_ms  # from the first frame: a container may start its clock later than 0
-        self.stamped = self.stamped or elapsed > 0
-        if not self.stamped:
+        self.last_ms = time_ms
+        if self.start_ms is None:
+            self.pending.append((index, time_ms))
+            if len(self.pending) < self.ANCHOR_FRAMES:
+                return
+            self.start_ms = float(np.median([t - i * self.period_ms for i, t in self.pending]))
+            for i, t in self.pending:
+                self._compare(i, t)
             return
-        expected = index * self.period_ms
-        if abs(elapsed - expected) > self.period_ms:
-            raise SceneFormatError(
-                f"{self.source}: frame {index} is stamped {elapsed / 1000:.3f} s after the first, but as frame "
-                f"{index} at {1000 / self.period_ms:g} fps it stands for {expected / 1000:.3f} s: the video has a "
-                "variable frame rate or lost frames, so frames would be paired with the wrong audio; re-encode it "
-                f"at a constant rate (e.g. ffmpeg -i IN -vf fps={1000 / self.period_ms:g} OUT)")
+        self._compare(index, time_ms)
+
+    def _compare(self, index: int, time_ms: float) -> None:
+        elapsed, expected = time_ms - self.start_ms, index * self.period_ms
+        if abs(elapsed - expected) <= self.TOLERANCE * self.period_ms:
+            self.first_off = None
+            return
+        if self.first_off is None:  # one frame off may be one bad stamp; lost frames shift every later one
+            self.first_off = (index, elapsed)
+            return
+        first, first_elapsed = self.first_off
+        raise SceneFormatError(
+            f"{self.source}: frame {first} is stamped {first_elapsed / 1000:.3f} s into the video, but as frame "
+            f"{first} at {self.fps:.10g} fps it stands for {first * self.period_ms / 1000:.3f} s (and the frames "
+            "after it too): the video has a variable frame rate or lost frames, or its rate is not scene.yaml's "
+            "fps, so frames would be paired with the wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i "
+            f"IN -vf fps={self.fps:.10g} OUT)")
 
 
 def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
@@ -283,7 +309,7 @@ def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> 
     duration can include a longer audio track), so a shortfall alone is not refused. A labelled split cut short
     is refused by labels.csv's row count."""
     missing = listed - decoded
-    if listed <= 0 or missing < 2:  # no count listed, or an estimate off by one
+    if listed <= 0 or missing < 2 or fps <= 0:  # no count listed, an estimate off by one, or no rate to say
         return
     log.warning("%s: the container lists %d frames but %d were decoded (%.1f s fewer); if the file was cut short "
                 "or is corrupt its end is missing, re-export it", source, listed, decoded, missing / fps)
