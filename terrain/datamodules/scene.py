@@ -246,7 +246,9 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
         raise SceneFormatError(
             f"{source}: the container says {container_fps:.10g} fps but scene.yaml says {fps:g}; over its "
             f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; set fps: {container_fps:.10g} in "
-            "scene.yaml (a wrong rate would misalign audio and video)"
+            "scene.yaml, or, if the camera recorded at a variable rate (the container's is then an average), "
+            f"re-encode the video at a constant one (e.g. ffmpeg -i IN -vf fps={fps:g} OUT); a wrong rate would "
+            "misalign audio and video"
         )
 
 
