@@ -81,21 +81,16 @@ def merge_errors(labels_true, sequence_ids, sequence_labels, audio_distances, vi
     >>> merge_errors([0, 0, 1, 1, 1, 1], [0, 0, 1, 1, 2, 2], [0, 0, 1], d, d.T * 0.5)["wrong_merge_visual_share"]
     1.0
     """
-    t, s = as_labels(labels_true, "labels_true"), as_labels(sequence_ids, "sequence_ids")
-    if len(t) != len(s):
-        raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
+    table = sequence_class_table(labels_true, sequence_ids)  # checks the lengths and that ids are non-negative
     Da, Dv = np.asarray(audio_distances, dtype=np.float64), np.asarray(visual_distances, dtype=np.float64)
     rows = np.arange(len(Da)) if sequences is None else np.asarray(sequences)
     clusters = np.asarray(sequence_labels)
-    if t.min() < 0 or s.min() < 0:
-        raise ValueError("labels_true and sequence_ids must be non-negative")
-    if len(clusters) != int(s.max()) + 1:
-        raise ValueError(f"{len(clusters)} sequence labels for {int(s.max()) + 1} sequences")
+    if len(clusters) != len(table):
+        raise ValueError(f"{len(clusters)} sequence labels for {len(table)} sequences")
     if Da.shape != Dv.shape or Da.shape != (len(rows), len(rows)):
         raise ValueError(f"distance matrices {Da.shape} / {Dv.shape} do not match {len(rows)} sequences")
     if len(np.unique(rows)) != len(rows) or rows.min() < 0 or rows.max() >= len(clusters):
         raise ValueError(f"sequences must be distinct indices into the {len(clusters)} sequences")
-    table = sequence_class_table(t, s)
     majority, frames = table.argmax(1)[rows], table.sum(1)[rows].astype(np.float64)
     upper = np.triu_indices(len(rows), k=1)
     weight = (frames[:, None] * frames[None, :])[upper]
