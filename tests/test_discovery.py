@@ -152,6 +152,8 @@ def test_merge_errors_refuse_mismatched_inputs():
         merge_errors([0, 1], [0, 1, 2], [0, 1, 1], np.zeros((3, 3)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="distinct indices"):
         merge_errors([0, 1, 1], [0, 1, 2], [0, 1, 1], np.zeros((2, 2)), np.zeros((2, 2)), sequences=[0, 0])
+    with pytest.raises(ValueError, match="must be non-negative"):  # through sequence_class_table's one check
+        merge_errors([0, 1, 1], [0, -1, 1], [0, 1], np.zeros((2, 2)), np.zeros((2, 2)))
 
 
 def test_more_components_per_cluster_over_segment():

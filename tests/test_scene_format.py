@@ -224,7 +224,9 @@ def test_a_frame_rate_that_drifts_over_the_video_is_refused(tmp_path):
     write_yaml(root, "name: s\nfps: 30\nclasses: [A, B]\n")
     with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 29.97\d* fps but scene.yaml says "
                                                r"30; over its 1100 frames the two clocks drift 0.04 s apart; set "
-                                               r"fps: 29.97\d* in scene.yaml"):
+                                               r"fps: 29.97\d* in scene.yaml, or, if the camera recorded at a "
+                                               r"variable rate .* re-encode the video at a constant one \(e.g. "
+                                               r"ffmpeg -i IN -vf fps=30 OUT\)"):
         load(root)
     short = make_recorded_split(tmp_path / "short", n_frames=30, fps=29.97, frames_folder=False, size=(32, 32))
     write_yaml(short, "name: short\nfps: 30\nclasses: [A, B]\n")
@@ -261,8 +263,8 @@ def test_a_truncated_video_is_warned_of_by_name_and_its_labels_refused(tmp_path,
 
 
 def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
-    """A frame short is an estimate's rounding (nothing said), more a warning with the time missing; a container
-    that lists no count is not checked."""
+    """A frame short is an estimate's rounding (nothing said), more a warning with the time missing (the count
+    alone without a rate); a container that lists no count is not checked."""
     from terrain.datamodules.scene import check_decoded_count
 
     video = Path("video.mp4")
@@ -272,13 +274,19 @@ def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
         assert not caplog.text
         check_decoded_count(video, 270, 300, 30.0)
     assert "video.mp4: the container lists 300 frames but 270 were decoded (1.0 s fewer)" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        check_decoded_count(video, 270, 300, 0.0)  # no rate: the count alone, still warned of
+    assert "video.mp4: the container lists 300 frames but 270 were decoded; if the file" in caplog.text
 
 
 def test_frames_stamped_off_their_index_are_refused():
-    """Frames are paired with audio by index / fps: two frames in a row more than 1.5 frame periods from that
-    (lost frames, a variable rate) are refused naming the first. What OpenCV's FFmpeg backend reports for
+    """Frames are paired with audio by index / fps: two stamped frames in a row more than 1.5 frame periods from
+    that (lost frames, a variable rate) are refused naming the first. What OpenCV's FFmpeg backend reports for
     ordinary constant-rate videos passes: jitter, a clock that starts later than 0, a first frame stamped with
-    its decode time (negative), last B-frames stamped 0, one stray stamp, and no timestamps at all."""
+    its decode time (negative), last B-frames stamped 0, stray stamps (one among the frames that set the start
+    too: a mean, or frame 1 alone, would take it as the start), stamps that are not numbers, no timestamps at
+    all, and one lost frame in all (a frame's misalignment)."""
     from terrain.datamodules.scene import FrameTimes
 
     video, period = Path("video.mp4"), 1000 / 30
@@ -287,16 +295,51 @@ def test_frames_stamped_off_their_index_are_refused():
         times = FrameTimes(video, 30.0)
         for i, t in enumerate(stamps):
             times.check(i, t)
+        times.finish()
+
+    def lost(at, n_lost, n=100):  # frames from ``at`` on are stamped ``n_lost`` periods late
+        return [(i + (n_lost if i >= at else 0)) * period for i in range(n)]
+
+    def with_stamp(stamps, at, value):
+        return stamps[:at] + [value] + stamps[at + 1:]
 
     feed([500.0 + i * period + (10.0 if i % 2 else -10.0) for i in range(100)])  # jitter, a late start
     feed([0.0] * 100)  # no timestamps
     feed([-2 * period] + [i * period for i in range(1, 100)])  # frame 0 stamped with its (negative) decode time
     feed([i * period for i in range(98)] + [0.0, 0.0])  # the last B-frames without a pts
-    feed([i * period + (3 * period if i == 50 else 0.0) for i in range(100)])  # one stray stamp
-    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s into the video, but as "
-                                               r"frame 40 at 30 fps it stands for 1.333 s \(and the frames after "
-                                               r"it too\): the video has a variable frame rate or lost frames"):
-        feed([i * period for i in range(40)] + [(i + 2) * period for i in range(40, 100)])  # two frames lost
+    feed(with_stamp(lost(0, 0), 50, 53 * period))  # one stray stamp
+    feed(with_stamp(lost(0, 0), 50, 3.6e6))  # one stamp an hour off does not switch the check off (below)
+    feed(with_stamp(lost(0, 0), 1, 40 * period))  # a stray stamp among frames 1-5
+    feed(with_stamp(lost(0, 0), 2, 3.6e6))
+    feed(with_stamp(with_stamp(lost(0, 0), 3, float("nan")), 60, float("inf")))  # not a number: no stamp
+    feed(lost(40, 1))  # one lost frame in all
+    feed([(i + (1.4 if i >= 40 else 0)) * period for i in range(100)])  # within 1.5 periods
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s after the video's start "
+                                               r"\(frames 1-5 put it at 0.000 s\), but at 30 fps frame 40 stands "
+                                               r"for 1.333 s, \+2.0 frame periods off \(and the next stamped frame "
+                                               r"too\): the video has a variable frame rate or lost frames"):
+        feed(lost(40, 2))  # two frames lost
+    with pytest.raises(SceneFormatError, match=r"frame 40 is stamped .*\+1.6 frame periods off"):
+        feed([(i + (1.6 if i >= 40 else 0)) * period for i in range(100)])
+    with pytest.raises(SceneFormatError, match=r"frame 15\d is stamped"):  # 1 % fast: off by 1.5 periods at 150
+        feed([i * period / 1.01 for i in range(300)])
+    with pytest.raises(SceneFormatError, match=r"frame 500 is stamped"):  # after a stamp an hour off
+        feed(with_stamp(lost(500, 60, 700), 50, 3.6e6))
+    with pytest.raises(SceneFormatError, match=r"frame 300 is stamped 0.033 s after"):  # a clock reset
+        feed([(i if i < 300 else i - 299) * period for i in range(1000)])
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 0 is stamped 0.000 s, but frames 1-5 put the "
+                                               r"video's start at 3.000 s, 90.0 frame periods at 30 fps later: "
+                                               r"frames are lost after frame 0"):
+        feed(lost(1, 90))  # lost frames before frame 1, before 2 and before 3
+    for at in (2, 3):
+        with pytest.raises(SceneFormatError, match=r"frame 0 is stamped 0.000 s, but frames 1-5"):
+            feed(lost(at, 90))
+    with pytest.raises(SceneFormatError, match=r"frame 0 is stamped -0.100 s after the video's start"):
+        feed(lost(2, 3))  # too few to tell frame 0 from a decoder's delay alone, but frame 1 is off too
+    with pytest.raises(SceneFormatError, match=r"frame 0 is stamped 0.000 s, but frames 1-5"):
+        feed(lost(2, 90, n=4))  # a video too short to have set the start from five frames
+    with pytest.raises(SceneFormatError, match=r"video.mp4: 0.0 is no frame rate"):
+        FrameTimes(video, 0.0)
 
 
 class _Capture:

@@ -229,6 +229,8 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
             yield frame if bgr else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if n == 0:
             raise SceneFormatError(f"{source}: the video holds no decodable frames")
+        if frame_times is not None:
+            frame_times.finish()
         if fps is not None and container_fps > 0:
             check_frame_rate(source, container_fps, fps, n)
         check_decoded_count(source, n, listed, rate)
@@ -247,7 +249,7 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
             f"{source}: the container says {container_fps:.10g} fps but scene.yaml says {fps:g}; over its "
             f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; set fps: {container_fps:.10g} in "
             "scene.yaml, or, if the camera recorded at a variable rate (the container's is then an average), "
-            f"re-encode the video at a constant one (e.g. ffmpeg -i IN -vf fps={fps:g} OUT); a wrong rate would "
+            f"re-encode the video at a constant one (e.g. ffmpeg -i IN -vf fps={fps:.10g} OUT); a wrong rate would "
             "misalign audio and video"
         )
 
@@ -255,53 +257,74 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
 class FrameTimes:
     """Checks each decoded frame's timestamp against the time its index stands for (index / fps, from the
     video's start), which is how frames are paired with audio. A variable-frame-rate video (phones drop frames in
-    low light) or one with lost frames drifts from it: refused once two frames in a row are more than 1.5 frame
-    periods off, naming the first.
+    low light) or one with lost frames drifts from it: refused once two stamped frames in a row are more than 1.5
+    frame periods off, naming the first. One lost frame in all (a frame's misalignment, 33 ms at 30 fps, about 1 %
+    of the 2.8 s MFCC window) is let pass, as is a single stray stamp.
 
-    OpenCV's FFmpeg backend stamps some frames unreliably (it falls back to the decode time where a frame's pts
-    is 0 or missing, and returns 0 where there is none): the first frame's stamp is not used, the start is the
-    median of the next few frames' offsets, and stamps that are 0 or do not increase are skipped (an AVI's or
-    MPEG-PS's last B-frames read 0). A backend without timestamps (all 0) is not checked."""
+    OpenCV's FFmpeg backend stamps some frames unreliably: it falls back to the decode time where a frame's pts is
+    0 or missing, which makes frame 0's stamp early by the decoder's delay, and returns 0 where there is no stamp.
+    So the start is the median offset of frames 1-5, frame 0 is refused on its own only when it is more than
+    ``DECODE_DELAY`` periods before that start (frames lost right after it; fewer than that are not told from the
+    delay), and stamps of 0 after frame 0, or not finite, count as none. A backend without timestamps (all 0) is
+    not checked, nor a video with fewer than two stamped frames after frame 0."""
 
     ANCHOR_FRAMES = 5  # frames 1..5 set the start
     TOLERANCE = 1.5  # frame periods: a lost frame is one period, rounding of a 1 ms time base well under half
+    DECODE_DELAY = 4  # frame periods frame 0 may be stamped early (B-frame reordering delays decoding by a few)
 
     def __init__(self, source: Path, fps: float):
-        self.source, self.fps, self.period_ms = source, fps, 1000.0 / fps
+        if not (is_finite_number(fps) and fps > 0):
+            raise SceneFormatError(f"{source}: {fps!r} is no frame rate to check its timestamps against; set a "
+                                   "positive fps in scene.yaml")
+        self.source, self.fps, self.period_ms = source, float(fps), 1000.0 / fps
         self.pending: list[tuple[int, float]] = []  # frames stamped before the start is set
         self.start_ms: float | None = None
-        self.last_ms = 0.0
         self.first_off: tuple[int, float] | None = None  # the first frame of a run of frames off
 
     def check(self, index: int, time_ms: float) -> None:
-        if index == 0 or time_ms <= self.last_ms:  # see the class docstring
+        if not math.isfinite(time_ms) or (time_ms == 0 and index > 0):  # no stamp (see the class docstring)
             return
-        self.last_ms = time_ms
         if self.start_ms is None:
             self.pending.append((index, time_ms))
-            if len(self.pending) < self.ANCHOR_FRAMES:
-                return
-            self.start_ms = float(np.median([t - i * self.period_ms for i, t in self.pending]))
-            for i, t in self.pending:
-                self._compare(i, t)
+            if sum(i > 0 for i, _ in self.pending) == self.ANCHOR_FRAMES:
+                self._set_start()
             return
         self._compare(index, time_ms)
 
+    def finish(self) -> None:
+        """Check a video too short to have set the start with all its frames (call after the last frame)."""
+        if self.start_ms is None and sum(i > 0 for i, _ in self.pending) >= 2:
+            self._set_start()
+
+    def _set_start(self) -> None:
+        self.start_ms = float(np.median([t - i * self.period_ms for i, t in self.pending if i > 0]))
+        for i, t in self.pending:
+            self._compare(i, t)
+        self.pending = []
+
     def _compare(self, index: int, time_ms: float) -> None:
-        elapsed, expected = time_ms - self.start_ms, index * self.period_ms
-        if abs(elapsed - expected) <= self.TOLERANCE * self.period_ms:
+        off = (time_ms - self.start_ms - index * self.period_ms) / self.period_ms  # in frame periods
+        if index == 0 and -off > self.DECODE_DELAY:
+            raise SceneFormatError(
+                f"{self.source}: frame 0 is stamped {time_ms / 1000:.3f} s, but frames 1-5 put the video's start "
+                f"at {self.start_ms / 1000:.3f} s, {-off:.1f} frame periods at {self.fps:.10g} fps later: frames "
+                f"are lost after frame 0 (or the rate is not scene.yaml's fps), so frames would be paired with the "
+                f"wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i IN -vf fps={self.fps:.10g} OUT)")
+        if abs(off) <= self.TOLERANCE:
             self.first_off = None
             return
         if self.first_off is None:  # one frame off may be one bad stamp; lost frames shift every later one
-            self.first_off = (index, elapsed)
+            self.first_off = (index, time_ms)
             return
-        first, first_elapsed = self.first_off
+        first, first_ms = self.first_off
+        first_off = (first_ms - self.start_ms - first * self.period_ms) / self.period_ms
         raise SceneFormatError(
-            f"{self.source}: frame {first} is stamped {first_elapsed / 1000:.3f} s into the video, but as frame "
-            f"{first} at {self.fps:.10g} fps it stands for {first * self.period_ms / 1000:.3f} s (and the frames "
-            "after it too): the video has a variable frame rate or lost frames, or its rate is not scene.yaml's "
-            "fps, so frames would be paired with the wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i "
-            f"IN -vf fps={self.fps:.10g} OUT)")
+            f"{self.source}: frame {first} is stamped {(first_ms - self.start_ms) / 1000:.3f} s after the video's "
+            f"start (frames 1-5 put it at {self.start_ms / 1000:.3f} s), but at {self.fps:.10g} fps frame {first} "
+            f"stands for {first * self.period_ms / 1000:.3f} s, {first_off:+.1f} frame periods off (and the next "
+            "stamped frame too): the video has a variable frame rate or lost frames, or its rate is not "
+            "scene.yaml's fps, so frames would be paired with the wrong audio; re-encode it at a constant rate "
+            f"(e.g. ffmpeg -i IN -vf fps={self.fps:.10g} OUT)")
 
 
 def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
@@ -311,10 +334,11 @@ def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> 
     duration can include a longer audio track), so a shortfall alone is not refused. A labelled split cut short
     is refused by labels.csv's row count."""
     missing = listed - decoded
-    if listed <= 0 or missing < 2 or fps <= 0:  # no count listed, an estimate off by one, or no rate to say
+    if listed <= 0 or missing < 2:  # no count listed, or an estimate off by one
         return
-    log.warning("%s: the container lists %d frames but %d were decoded (%.1f s fewer); if the file was cut short "
-                "or is corrupt its end is missing, re-export it", source, listed, decoded, missing / fps)
+    seconds = f" ({missing / fps:.1f} s fewer)" if fps > 0 else ""  # without a rate, the count alone
+    log.warning("%s: the container lists %d frames but %d were decoded%s; if the file was cut short or is corrupt "
+                "its end is missing, re-export it", source, listed, decoded, seconds)
 
 
 # ---------------------------------------------------------------------------------------------------- audio
