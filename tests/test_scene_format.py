@@ -281,12 +281,13 @@ def test_the_decoded_frame_count_is_checked_against_the_listed_one(caplog):
 
 
 def test_frames_stamped_off_their_index_are_refused():
-    """Frames are paired with audio by index / fps: two stamped frames in a row more than 1.5 frame periods from
-    that (lost frames, a variable rate) are refused naming the first. What OpenCV's FFmpeg backend reports for
-    ordinary constant-rate videos passes: jitter, a clock that starts later than 0, a first frame stamped with
-    its decode time (negative), last B-frames stamped 0, stray stamps (one among the frames that set the start
-    too: a mean, or frame 1 alone, would take it as the start), stamps that are not numbers, no timestamps at
-    all, and one lost frame in all (a frame's misalignment)."""
+    """Frames are paired with audio by index / fps: where the median offset of five stamped frames from that is
+    more than 1.5 frame periods from the start's (lost frames, a variable rate), the video is refused naming the
+    run's first frame; lost frames among the first six show as frame 0 stamped early. What OpenCV's FFmpeg
+    backend reports for ordinary constant-rate videos passes: jitter, a clock that starts later than 0, a first
+    frame stamped with its (negative) decode time, last B-frames stamped 0, stray stamps (two in five too, and
+    among the frames that set the start: a mean, or frame 1 alone, would take them as the start), stamps that are
+    not numbers, no timestamps at all, and one lost frame in all (a frame's misalignment)."""
     from terrain.datamodules.scene import FrameTimes
 
     video, period = Path("video.mp4"), 1000 / 30
@@ -295,49 +296,56 @@ def test_frames_stamped_off_their_index_are_refused():
         times = FrameTimes(video, 30.0)
         for i, t in enumerate(stamps):
             times.check(i, t)
-        times.finish()
 
     def lost(at, n_lost, n=100):  # frames from ``at`` on are stamped ``n_lost`` periods late
         return [(i + (n_lost if i >= at else 0)) * period for i in range(n)]
 
-    def with_stamp(stamps, at, value):
-        return stamps[:at] + [value] + stamps[at + 1:]
+    def stamped(stamps, **at):  # stamps[i] replaced for each f{i}=value
+        return [at.get(f"f{i}", t) for i, t in enumerate(stamps)]
 
     feed([500.0 + i * period + (10.0 if i % 2 else -10.0) for i in range(100)])  # jitter, a late start
     feed([0.0] * 100)  # no timestamps
-    feed([-2 * period] + [i * period for i in range(1, 100)])  # frame 0 stamped with its (negative) decode time
+    for early in (2, 4):  # frame 0 stamped with its (negative) decode time
+        feed([-early * period] + [i * period for i in range(1, 100)])
     feed([i * period for i in range(98)] + [0.0, 0.0])  # the last B-frames without a pts
-    feed(with_stamp(lost(0, 0), 50, 53 * period))  # one stray stamp
-    feed(with_stamp(lost(0, 0), 50, 3.6e6))  # one stamp an hour off does not switch the check off (below)
-    feed(with_stamp(lost(0, 0), 1, 40 * period))  # a stray stamp among frames 1-5
-    feed(with_stamp(lost(0, 0), 2, 3.6e6))
-    feed(with_stamp(with_stamp(lost(0, 0), 3, float("nan")), 60, float("inf")))  # not a number: no stamp
+    feed(stamped(lost(0, 0), f50=53 * period))  # one stray stamp
+    feed(stamped(lost(0, 0), f50=3.6e6))  # one stamp an hour off does not move the start or switch the check off
+    feed(stamped(lost(0, 0), f50=3.6e6, f52=3.6e6))  # two in five
+    feed(stamped(lost(0, 0), f1=40 * period, f2=3.6e6))  # strays among the frames that set the start
+    feed(stamped(lost(0, 0), f3=float("nan"), f60=float("inf")))  # not a number: no stamp
     feed(lost(40, 1))  # one lost frame in all
+    feed(lost(1, 1))  # ... right after frame 0
     feed([(i + (1.4 if i >= 40 else 0)) * period for i in range(100)])  # within 1.5 periods
-    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 40 is stamped 1.400 s after the video's start "
-                                               r"\(frames 1-5 put it at 0.000 s\), but at 30 fps frame 40 stands "
-                                               r"for 1.333 s, \+2.0 frame periods off \(and the next stamped frame "
-                                               r"too\): the video has a variable frame rate or lost frames"):
+    with pytest.raises(SceneFormatError, match=r"video.mp4: from frame 40 on, frames are stamped \+2.0 frame "
+                                               r"periods off the time their index stands for at 30 fps \(the "
+                                               r"median of 5 frames; the start is where frames 1-5 put it, 0.000 "
+                                               r"s\): frame 40 is stamped 1.400 s after it but stands for 1.333 "
+                                               r"s; the video has a variable frame rate or lost frames"):
         feed(lost(40, 2))  # two frames lost
-    with pytest.raises(SceneFormatError, match=r"frame 40 is stamped .*\+1.6 frame periods off"):
+    with pytest.raises(SceneFormatError, match=r"from frame 40 on, frames are stamped \+1.6 frame periods off"):
         feed([(i + (1.6 if i >= 40 else 0)) * period for i in range(100)])
-    with pytest.raises(SceneFormatError, match=r"frame 15\d is stamped"):  # 1 % fast: off by 1.5 periods at 150
+    with pytest.raises(SceneFormatError, match=r"from frame 15\d on"):  # 1 % fast: 1.5 periods off at ~150
         feed([i * period / 1.01 for i in range(300)])
-    with pytest.raises(SceneFormatError, match=r"frame 500 is stamped"):  # after a stamp an hour off
-        feed(with_stamp(lost(500, 60, 700), 50, 3.6e6))
-    with pytest.raises(SceneFormatError, match=r"frame 300 is stamped 0.033 s after"):  # a clock reset
+    with pytest.raises(SceneFormatError, match=r"from frame 500 on"):  # after a stamp an hour off
+        feed(stamped(lost(500, 60, 700), f50=3.6e6))
+    with pytest.raises(SceneFormatError, match=r"from frame 40 on, frames are stamped \+5.0"):  # not the stray
+        feed(stamped(lost(40, 5), f39=3.6e6))
+    with pytest.raises(SceneFormatError, match=r"from frame 300 on, frames are stamped -299.0"):  # a clock reset
         feed([(i if i < 300 else i - 299) * period for i in range(1000)])
-    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 0 is stamped 0.000 s, but frames 1-5 put the "
-                                               r"video's start at 3.000 s, 90.0 frame periods at 30 fps later: "
-                                               r"frames are lost after frame 0"):
-        feed(lost(1, 90))  # lost frames before frame 1, before 2 and before 3
-    for at in (2, 3):
-        with pytest.raises(SceneFormatError, match=r"frame 0 is stamped 0.000 s, but frames 1-5"):
-            feed(lost(at, 90))
-    with pytest.raises(SceneFormatError, match=r"frame 0 is stamped -0.100 s after the video's start"):
-        feed(lost(2, 3))  # too few to tell frame 0 from a decoder's delay alone, but frame 1 is off too
-    with pytest.raises(SceneFormatError, match=r"frame 0 is stamped 0.000 s, but frames 1-5"):
-        feed(lost(2, 90, n=4))  # a video too short to have set the start from five frames
+    with pytest.raises(SceneFormatError, match=r"from frame 4\d on"):  # two lost where the stamps jitter
+        feed([(i + (2 if i >= 40 else 0) + (0.6 if i % 2 else -0.6)) * period for i in range(100)])
+    with pytest.raises(SceneFormatError, match=r"from frame 4 on"):  # lost after the start's median frame
+        feed(lost(4, 2))
+    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 0 is stamped 0.000 s, but frames 1-5 are "
+                                               r"stamped as if the video started at 3.000 s, 90.0 frame periods "
+                                               r"at 30 fps later: frames are lost among the first ones"):
+        feed(lost(1, 90))
+    for at in (1, 2, 3):  # two lost before frame 1, 2 or 3 (a frame 0 stamped 0 or later is no decode time)
+        with pytest.raises(SceneFormatError, match=r"frame 0 is stamped 0.000 s, but frames 1-5 are stamped as "
+                                                   r"if the video started at 0.067 s, 2.0 frame periods"):
+            feed(lost(at, 2))
+    with pytest.raises(SceneFormatError, match=r"frame 0 is stamped -0.167 s, .* 5.0 frame periods"):
+        feed([-5 * period] + [i * period for i in range(1, 100)])  # beyond a decoder's delay
     with pytest.raises(SceneFormatError, match=r"video.mp4: 0.0 is no frame rate"):
         FrameTimes(video, 0.0)
 
@@ -383,7 +391,7 @@ def test_iter_frames_checks_the_timestamps_and_the_drift_after_decoding(tmp_path
     _Capture.real = cv2.VideoCapture
     monkeypatch.setattr(cv2, "VideoCapture",
                         lambda p: _Capture(p, stamp=lambda i: (i + 2 * (i >= 20)) * 1000 / 29.97))
-    with pytest.raises(SceneFormatError, match=r"video.mp4: frame 20 is stamped"):
+    with pytest.raises(SceneFormatError, match=r"video.mp4: from frame 20 on, frames are stamped"):
         list(iter_frames(video, 29.97))
     monkeypatch.setattr(cv2, "VideoCapture", lambda p: _Capture(p, stamp=lambda i: 0.0, hide_count=True))
     with pytest.raises(SceneFormatError, match=r"over its 1100 frames the two clocks drift 0.04 s apart"):

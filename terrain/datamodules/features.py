@@ -63,7 +63,8 @@ log = RankedLogger(__name__)
 # resampled length is now the exact ceil(new * n / orig); torchaudio's float32 ceil could differ by a few samples
 # beyond 2^24 of them, ~13 min at 22,050 Hz, which moved the reflected last frames). 3: videos are checked for
 # clock drift against scene.yaml's fps and for frames stamped off their index (an entry made before was not).
-# 4: frame timestamps checked at the start (frames lost after frame 0), past a stray stamp and after a clock reset.
+# 4: frame timestamps checked as the median of five frames (lost frames among the first, after a stray stamp, a
+# clock reset, under jitter).
 FEATURE_VERSION = 4
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -229,8 +230,6 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
             yield frame if bgr else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if n == 0:
             raise SceneFormatError(f"{source}: the video holds no decodable frames")
-        if frame_times is not None:
-            frame_times.finish()
         if fps is not None and container_fps > 0:
             check_frame_rate(source, container_fps, fps, n)
         check_decoded_count(source, n, listed, rate)
@@ -257,74 +256,78 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
 class FrameTimes:
     """Checks each decoded frame's timestamp against the time its index stands for (index / fps, from the
     video's start), which is how frames are paired with audio. A variable-frame-rate video (phones drop frames in
-    low light) or one with lost frames drifts from it: refused once two stamped frames in a row are more than 1.5
-    frame periods off, naming the first. One lost frame in all (a frame's misalignment, 33 ms at 30 fps, about 1 %
-    of the 2.8 s MFCC window) is let pass, as is a single stray stamp.
+    low light) or one with lost frames drifts from it.
 
-    OpenCV's FFmpeg backend stamps some frames unreliably: it falls back to the decode time where a frame's pts is
-    0 or missing, which makes frame 0's stamp early by the decoder's delay, and returns 0 where there is no stamp.
-    So the start is the median offset of frames 1-5, frame 0 is refused on its own only when it is more than
-    ``DECODE_DELAY`` periods before that start (frames lost right after it; fewer than that are not told from the
-    delay), and stamps of 0 after frame 0, or not finite, count as none. A backend without timestamps (all 0) is
-    not checked, nor a video with fewer than two stamped frames after frame 0."""
+    The start is the median offset (stamp - index / fps) of the first ``WINDOW`` stamped frames after frame 0;
+    the video is refused once the median offset of the last ``WINDOW`` stamped frames is more than ``TOLERANCE``
+    frame periods from it, naming the first frame of that run: two or more lost frames, anywhere after frame 5, or
+    a drifting rate. A median over a few frames lets stray stamps pass (up to two in five), and one lost frame in
+    all (a frame's misalignment, 33 ms at 30 fps, about 1 % of the 2.8 s MFCC window) where the stamps jitter by
+    less than half a period. Lost frames among the first six show as frame 0 stamped before that start: refused
+    beyond ``TOLERANCE`` periods. OpenCV's FFmpeg backend falls back to a frame's decode time where its pts is 0
+    or missing, which can stamp frame 0 early by the decoder's delay; that time is negative, so a negative
+    frame 0 is refused only beyond ``DECODE_DELAY`` periods. Stamps of 0 after frame 0 (OpenCV's "none"; an
+    AVI's last B-frames) or not finite are skipped. A backend without timestamps (all 0) is not checked, nor a
+    video with fewer than ``WINDOW`` stamped frames after frame 0."""
 
-    ANCHOR_FRAMES = 5  # frames 1..5 set the start
+    WINDOW = 5  # stamped frames in a median (odd)
     TOLERANCE = 1.5  # frame periods: a lost frame is one period, rounding of a 1 ms time base well under half
-    DECODE_DELAY = 4  # frame periods frame 0 may be stamped early (B-frame reordering delays decoding by a few)
+    DECODE_DELAY = 4  # frame periods a negative frame 0 may be early (B-frame reordering delays decoding)
 
     def __init__(self, source: Path, fps: float):
         if not (is_finite_number(fps) and fps > 0):
             raise SceneFormatError(f"{source}: {fps!r} is no frame rate to check its timestamps against; set a "
                                    "positive fps in scene.yaml")
         self.source, self.fps, self.period_ms = source, float(fps), 1000.0 / fps
-        self.pending: list[tuple[int, float]] = []  # frames stamped before the start is set
+        self.frame0_ms: float | None = None
+        self.recent: deque[tuple[int, float]] = deque(maxlen=self.WINDOW)  # (index, offset in ms)
         self.start_ms: float | None = None
-        self.first_off: tuple[int, float] | None = None  # the first frame of a run of frames off
+        self.anchors = ""  # the frames that set the start, for messages
 
     def check(self, index: int, time_ms: float) -> None:
-        if not math.isfinite(time_ms) or (time_ms == 0 and index > 0):  # no stamp (see the class docstring)
+        if not math.isfinite(time_ms):
             return
+        if index == 0:
+            self.frame0_ms = time_ms
+            return
+        if time_ms == 0:  # no stamp
+            return
+        self.recent.append((index, time_ms - index * self.period_ms))
+        if len(self.recent) < self.WINDOW:
+            return
+        median = sorted(o for _, o in self.recent)[self.WINDOW // 2]
         if self.start_ms is None:
-            self.pending.append((index, time_ms))
-            if sum(i > 0 for i, _ in self.pending) == self.ANCHOR_FRAMES:
-                self._set_start()
+            self.start_ms, self.anchors = median, f"frames {self.recent[0][0]}-{self.recent[-1][0]}"
+            self._check_frame0()
+        elif abs(median - self.start_ms) > self.TOLERANCE * self.period_ms:
+            self._refuse(median)
+
+    def _fix(self) -> str:
+        return ("so frames would be paired with the wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i "
+                f"IN -vf fps={self.fps:.10g} OUT)")
+
+    def _check_frame0(self) -> None:
+        if self.frame0_ms is None:
             return
-        self._compare(index, time_ms)
-
-    def finish(self) -> None:
-        """Check a video too short to have set the start with all its frames (call after the last frame)."""
-        if self.start_ms is None and sum(i > 0 for i, _ in self.pending) >= 2:
-            self._set_start()
-
-    def _set_start(self) -> None:
-        self.start_ms = float(np.median([t - i * self.period_ms for i, t in self.pending if i > 0]))
-        for i, t in self.pending:
-            self._compare(i, t)
-        self.pending = []
-
-    def _compare(self, index: int, time_ms: float) -> None:
-        off = (time_ms - self.start_ms - index * self.period_ms) / self.period_ms  # in frame periods
-        if index == 0 and -off > self.DECODE_DELAY:
+        early = (self.start_ms - self.frame0_ms) / self.period_ms
+        if early > (self.DECODE_DELAY if self.frame0_ms < 0 else self.TOLERANCE):
             raise SceneFormatError(
-                f"{self.source}: frame 0 is stamped {time_ms / 1000:.3f} s, but frames 1-5 put the video's start "
-                f"at {self.start_ms / 1000:.3f} s, {-off:.1f} frame periods at {self.fps:.10g} fps later: frames "
-                f"are lost after frame 0 (or the rate is not scene.yaml's fps), so frames would be paired with the "
-                f"wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i IN -vf fps={self.fps:.10g} OUT)")
-        if abs(off) <= self.TOLERANCE:
-            self.first_off = None
-            return
-        if self.first_off is None:  # one frame off may be one bad stamp; lost frames shift every later one
-            self.first_off = (index, time_ms)
-            return
-        first, first_ms = self.first_off
-        first_off = (first_ms - self.start_ms - first * self.period_ms) / self.period_ms
+                f"{self.source}: frame 0 is stamped {self.frame0_ms / 1000:.3f} s, but {self.anchors} are stamped "
+                f"as if the video started at {self.start_ms / 1000:.3f} s, {early:.1f} frame periods at "
+                f"{self.fps:.10g} fps later: frames are lost among the first ones, or its rate is not scene.yaml's "
+                f"fps, {self._fix()}")
+
+    def _refuse(self, median: float) -> None:
+        tolerance = self.TOLERANCE * self.period_ms
+        first, offset = next((i, o) for i, o in self.recent
+                             if abs(o - self.start_ms) > tolerance and abs(o - median) <= tolerance)
         raise SceneFormatError(
-            f"{self.source}: frame {first} is stamped {(first_ms - self.start_ms) / 1000:.3f} s after the video's "
-            f"start (frames 1-5 put it at {self.start_ms / 1000:.3f} s), but at {self.fps:.10g} fps frame {first} "
-            f"stands for {first * self.period_ms / 1000:.3f} s, {first_off:+.1f} frame periods off (and the next "
-            "stamped frame too): the video has a variable frame rate or lost frames, or its rate is not "
-            "scene.yaml's fps, so frames would be paired with the wrong audio; re-encode it at a constant rate "
-            f"(e.g. ffmpeg -i IN -vf fps={self.fps:.10g} OUT)")
+            f"{self.source}: from frame {first} on, frames are stamped {(median - self.start_ms) / self.period_ms:+.1f} "
+            f"frame periods off the time their index stands for at {self.fps:.10g} fps (the median of {self.WINDOW} "
+            f"frames; the start is where {self.anchors} put it, {self.start_ms / 1000:.3f} s): frame {first} is "
+            f"stamped {(offset - self.start_ms + first * self.period_ms) / 1000:.3f} s after it but stands for "
+            f"{first * self.period_ms / 1000:.3f} s; the video has a variable frame rate or lost frames, or its "
+            f"rate is not scene.yaml's fps, {self._fix()}")
 
 
 def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
