@@ -421,3 +421,49 @@ def test_a_window_longer_than_the_fft_at_the_files_own_rate_is_refused_by_name(t
     with pytest.raises(SceneFormatError, match=r"audio.wav: at 48000 Hz a 2.8 s window holds 134400 samples, more "
                                                r"than n_fft=65536"):
         load(root, cfg=FeatureConfig(crop_size=None, sample_rate=None))
+
+
+def _encoded_video(path: Path, codec: str, n_frames: int, lost=(), options=None, pix_fmt="yuv420p") -> Path:
+    """A 30 fps video written by FFmpeg's encoders (PyAV), with the frames in ``lost`` left out: their
+    timestamps leave a gap, as a camera that drops frames writes them."""
+    import fractions
+
+    import av
+
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream(codec, rate=fractions.Fraction(30), options=options or {})
+        stream.width, stream.height, stream.pix_fmt = 64, 48, pix_fmt
+        for i in range(n_frames):
+            if i in lost:
+                continue
+            image = np.full((48, 64, 3), (i * 7) % 255, np.uint8)
+            image[:, : i % 64] = 200
+            frame = av.VideoFrame.from_ndarray(image, format="rgb24")
+            frame.pts, frame.time_base = i, fractions.Fraction(1, 30)
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode())
+    return path
+
+
+def test_encoded_videos_with_b_frames_pass_and_lost_frames_are_refused(tmp_path):
+    """Real containers and decoders, not stubbed stamps: H.264 with B-frames in MP4, MKV, MPEG-TS and AVI (where
+    OpenCV stamps every frame two periods late and the last two 0) and MPEG-2 in a program stream (last frame 0)
+    decode at their index's time; frames lost in the middle, right after frame 0 or after frame 1 are refused,
+    naming where (the rate check cannot: MKV lists no average rate from the stamps)."""
+    from terrain.datamodules.scene import iter_frames
+
+    bframes = {"bf": "3", "g": "30"}
+    for name, codec, options in (("b.mp4", "libx264", bframes), ("b.mkv", "libx264", bframes),
+                                 ("b.ts", "libx264", bframes), ("b.avi", "libx264", bframes),
+                                 ("b.mpg", "mpeg2video", {"bf": "2"})):
+        video = _encoded_video(tmp_path / name, codec, 120, options=options)
+        assert sum(1 for _ in iter_frames(video, fps=30)) == 120, name
+    for name, lost, message in (
+            ("mid.mkv", range(100, 103), r"mid.mkv: from frame 100 on, frames are stamped \+3.0 frame periods off"),
+            ("after0.mkv", range(1, 31), r"after0.mkv: frame 0 is stamped 0.000 s, but frames 1-5 are stamped as if "
+                                         r"the video started at 1.000 s, 30.0 frame periods"),
+            ("after1.mkv", range(2, 5), r"after1.mkv: frame 0 is stamped 0.000 s, .* 3.0 frame periods")):
+        video = _encoded_video(tmp_path / name, "libx264", 120, lost=lost, options=bframes)
+        with pytest.raises(SceneFormatError, match=message):
+            for _ in iter_frames(video, fps=30):
+                pass
