@@ -425,11 +425,15 @@ def test_a_window_longer_than_the_fft_at_the_files_own_rate_is_refused_by_name(t
 
 def _encoded_video(path: Path, codec: str, n_frames: int, lost=(), options=None, pix_fmt="yuv420p") -> Path:
     """A 30 fps video written by FFmpeg's encoders (PyAV), with the frames in ``lost`` left out: their
-    timestamps leave a gap, as a camera that drops frames writes them."""
+    timestamps leave a gap, as a camera that drops frames writes them. Skips where this FFmpeg build lacks the
+    encoder (LGPL builds have no libx264)."""
     import fractions
 
-    import av
-
+    av = pytest.importorskip("av")  # a dev dependency (pyproject); skipped only where it is not installed
+    try:
+        av.codec.Codec(codec, "w")
+    except Exception:  # av's UnknownCodecError is not exported under one name across versions
+        pytest.skip(f"this FFmpeg build has no {codec} encoder")
     with av.open(str(path), "w") as container:
         stream = container.add_stream(codec, rate=fractions.Fraction(30), options=options or {})
         stream.width, stream.height, stream.pix_fmt = 64, 48, pix_fmt
@@ -445,19 +449,31 @@ def _encoded_video(path: Path, codec: str, n_frames: int, lost=(), options=None,
     return path
 
 
-def test_encoded_videos_with_b_frames_pass_and_lost_frames_are_refused(tmp_path):
-    """Real containers and decoders, not stubbed stamps: H.264 with B-frames in MP4, MKV, MPEG-TS and AVI (where
-    OpenCV stamps every frame two periods late and the last two 0) and MPEG-2 in a program stream (last frame 0)
-    decode at their index's time; frames lost in the middle, right after frame 0 or after frame 1 are refused,
-    naming where (the rate check cannot: MKV lists no average rate from the stamps)."""
+def test_encoded_videos_with_b_frames_pass_and_lost_frames_are_refused(tmp_path, monkeypatch):
+    """Real containers and decoders, not stubbed stamps: H.264 with B-frames in MP4, MKV, MPEG-TS and AVI and
+    MPEG-2 in a program stream decode at their index's time, with their stamps checked (not all 0: at least five
+    stamped frames set a start); with PyAV 18.1 and OpenCV 4.8-5.1, OpenCV stamps the AVI's frames two periods
+    late and its last two 0, and the program stream's last frame 0. Frames lost in the middle, right after frame
+    0 or after frame 1 are refused, naming where (the rate check does not see them in MKV)."""
+    from terrain.datamodules import scene
     from terrain.datamodules.scene import iter_frames
 
+    starts = []
+    check = scene.FrameTimes.check
+
+    def recording_check(self, index, time_ms):
+        check(self, index, time_ms)
+        if index == 119:
+            starts.append(self.start_ms)
+
+    monkeypatch.setattr(scene.FrameTimes, "check", recording_check)
     bframes = {"bf": "3", "g": "30"}
     for name, codec, options in (("b.mp4", "libx264", bframes), ("b.mkv", "libx264", bframes),
                                  ("b.ts", "libx264", bframes), ("b.avi", "libx264", bframes),
                                  ("b.mpg", "mpeg2video", {"bf": "2"})):
         video = _encoded_video(tmp_path / name, codec, 120, options=options)
         assert sum(1 for _ in iter_frames(video, fps=30)) == 120, name
+        assert starts.pop() is not None, f"{name}: no start set, so its stamps were not checked"
     for name, lost, message in (
             ("mid.mkv", range(100, 103), r"mid.mkv: from frame 100 on, frames are stamped \+3.0 frame periods off"),
             ("after0.mkv", range(1, 31), r"after0.mkv: frame 0 is stamped 0.000 s, but frames 1-5 are stamped as if "

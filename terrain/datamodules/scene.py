@@ -263,10 +263,11 @@ class FrameTimes:
     frame periods from it, naming the first frame of that run: two or more lost frames, anywhere after frame 5, or
     a drifting rate. A median over a few frames lets stray stamps pass (up to two in five), and one lost frame in
     all (a frame's misalignment, 33 ms at 30 fps, about 1 % of the 2.8 s MFCC window) where the stamps jitter by
-    less than half a period. Lost frames among the first six show as frame 0 stamped before that start: refused
-    beyond ``TOLERANCE`` periods. OpenCV's FFmpeg backend falls back to a frame's decode time where its pts is 0
-    or missing, which can stamp frame 0 early by the decoder's delay; that time is negative, so a negative
-    frame 0 is refused only beyond ``DECODE_DELAY`` periods. Stamps of 0 after frame 0 (OpenCV's "none"; an
+    less than a quarter period either way (the start's own median moves with the jitter). Frames lost before
+    frames 1-3 show as frame 0 stamped before that start: refused beyond ``TOLERANCE`` periods. OpenCV's FFmpeg
+    backend falls back to a frame's decode time where its pts is 0 or missing, which can stamp frame 0 early by
+    the decoder's delay; that time is negative, so a negative frame 0 is refused only beyond ``DECODE_DELAY``
+    periods (and up to that many frames lost before frames 1-3 then pass). Stamps of 0 after frame 0 (OpenCV's "none"; an
     AVI's last B-frames) or not finite are skipped. A backend without timestamps (all 0) is not checked, nor a
     video with fewer than ``WINDOW`` stamped frames after frame 0."""
 
