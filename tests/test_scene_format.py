@@ -225,7 +225,7 @@ def test_a_frame_rate_that_drifts_over_the_video_is_refused(tmp_path):
     with pytest.raises(SceneFormatError, match=r"video.mp4: the container says 29.97\d* fps but scene.yaml says "
                                                r"30; over its 1100 frames the two clocks drift 0.04 s apart; set "
                                                r"fps: 29.97\d* in scene.yaml, or, if the camera recorded at a "
-                                               r"variable rate .* re-encode the video at a constant one \(e.g. "
+                                               r"variable rate .* re-encode the video at a constant rate \(e.g. "
                                                r"ffmpeg -i IN -vf fps=30 OUT\)"):
         load(root)
     short = make_recorded_split(tmp_path / "short", n_frames=30, fps=29.97, frames_folder=False, size=(32, 32))

@@ -237,6 +237,11 @@ def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> It
         cap.release()
 
 
+def reencode_advice(fps: float) -> str:
+    """How to make a video's frames sit at index / fps, for the errors that refuse one."""
+    return f"re-encode the video at a constant rate (e.g. ffmpeg -i IN -vf fps={fps:.10g} OUT)"
+
+
 def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: int) -> None:
     """Refuse a video whose container rate disagrees with scene.yaml's by more than 1 %, or by enough that over
     its ``n_frames`` frames the two clocks drift apart by more than one frame (29.97 against 30 fps: 0.6 s after
@@ -248,8 +253,7 @@ def check_frame_rate(source: Path, container_fps: float, fps: float, n_frames: i
             f"{source}: the container says {container_fps:.10g} fps but scene.yaml says {fps:g}; over its "
             f"{n_frames} frames the two clocks drift {drift_s:.2f} s apart; set fps: {container_fps:.10g} in "
             "scene.yaml, or, if the camera recorded at a variable rate (the container's is then an average), "
-            f"re-encode the video at a constant one (e.g. ffmpeg -i IN -vf fps={fps:.10g} OUT); a wrong rate would "
-            "misalign audio and video"
+            f"{reencode_advice(fps)}; a wrong rate would misalign audio and video"
         )
 
 
@@ -303,10 +307,6 @@ class FrameTimes:
         elif abs(median - self.start_ms) > self.TOLERANCE * self.period_ms:
             self._refuse(median)
 
-    def _fix(self) -> str:
-        return ("so frames would be paired with the wrong audio; re-encode it at a constant rate (e.g. ffmpeg -i "
-                f"IN -vf fps={self.fps:.10g} OUT)")
-
     def _check_frame0(self) -> None:
         if self.frame0_ms is None:
             return
@@ -316,7 +316,7 @@ class FrameTimes:
                 f"{self.source}: frame 0 is stamped {self.frame0_ms / 1000:.3f} s, but {self.anchors} are stamped "
                 f"as if the video started at {self.start_ms / 1000:.3f} s, {early:.1f} frame periods at "
                 f"{self.fps:.10g} fps later: frames are lost among the first ones, or its rate is not scene.yaml's "
-                f"fps, {self._fix()}")
+                f"fps, so frames would be paired with the wrong audio; {reencode_advice(self.fps)}")
 
     def _refuse(self, median: float) -> None:
         tolerance = self.TOLERANCE * self.period_ms
@@ -328,7 +328,8 @@ class FrameTimes:
             f"frames; the start is where {self.anchors} put it, {self.start_ms / 1000:.3f} s): frame {first} is "
             f"stamped {(offset - self.start_ms + first * self.period_ms) / 1000:.3f} s after it but stands for "
             f"{first * self.period_ms / 1000:.3f} s; the video has a variable frame rate or lost frames, or its "
-            f"rate is not scene.yaml's fps, {self._fix()}")
+            f"rate is not scene.yaml's fps, so frames would be paired with the wrong audio; "
+            f"{reencode_advice(self.fps)}")
 
 
 def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> None:
