@@ -125,22 +125,22 @@ def split_recordings(scene: SceneInfo, split: str) -> list[Path]:
 # --------------------------------------------------------------------------------------------------- frames
 
 
-def _find_one(split_dir: Path, names: Sequence[str], what: str) -> Path:
-    for name in names:
-        if (split_dir / name).exists():
-            return split_dir / name
-    raise SceneFormatError(f"{split_dir}: missing {what} (expected one of {', '.join(names)})")
+def _find_one(split_dir: Path, names: Sequence[str], what: str, one: str, expected: str) -> Path:
+    """The one of ``names`` that the split holds (its ``what``, "a split has one ``one``"): refused where it
+    holds none, or more than one."""
+    found = [split_dir / n for n in names if (split_dir / n).exists()]
+    if len(found) > 1:
+        raise SceneFormatError(f"{split_dir}: holds {' and '.join(p.name for p in found)}; a split has one {one}, "
+                               "remove the others")
+    if not found:
+        raise SceneFormatError(f"{split_dir}: missing {what} (expected one of {expected})")
+    return found[0]
 
 
 def video_source(split_dir: Path) -> Path:
     """The split's video file or frames/ folder (exactly one of them)."""
-    found = [split_dir / n for n in VIDEO_NAMES + ("frames",) if (split_dir / n).exists()]
-    if len(found) > 1:
-        raise SceneFormatError(f"{split_dir}: holds {' and '.join(p.name for p in found)}; a split has one video "
-                               "source, remove the others")
-    if not found:
-        raise SceneFormatError(f"{split_dir}: missing video (expected one of {', '.join(VIDEO_NAMES)} or frames/)")
-    return found[0]
+    return _find_one(split_dir, VIDEO_NAMES + ("frames",), "video", "video source",
+                     f"{', '.join(VIDEO_NAMES)} or frames/")
 
 
 def _natural_key(name: str) -> tuple:
@@ -271,8 +271,8 @@ class FrameTimes:
     frames 1-3 show as frame 0 stamped before that start: refused beyond ``TOLERANCE`` periods. OpenCV's FFmpeg
     backend falls back to a frame's decode time where its pts is 0 or missing, which can stamp frame 0 early by
     the decoder's delay; that time is negative, so a negative frame 0 is refused only beyond ``DECODE_DELAY``
-    periods (and up to that many frames lost before frames 1-3 then pass). Stamps of 0 after frame 0 (OpenCV's "none"; an
-    AVI's last B-frames) or not finite are skipped. A backend without timestamps (all 0) is not checked, nor a
+    periods (and up to that many frames lost before frames 1-3 then pass). Stamps of 0 after frame 0 (OpenCV's
+    "none"; an AVI's last B-frames) or not finite are skipped. A backend without timestamps (all 0) is not checked, nor a
     video with fewer than ``WINDOW`` stamped frames after frame 0."""
 
     WINDOW = 5  # stamped frames in a median (odd)
@@ -322,8 +322,9 @@ class FrameTimes:
         tolerance = self.TOLERANCE * self.period_ms
         first, offset = next((i, o) for i, o in self.recent
                              if abs(o - self.start_ms) > tolerance and abs(o - median) <= tolerance)
+        off = (median - self.start_ms) / self.period_ms
         raise SceneFormatError(
-            f"{self.source}: from frame {first} on, frames are stamped {(median - self.start_ms) / self.period_ms:+.1f} "
+            f"{self.source}: from frame {first} on, frames are stamped {off:+.1f} "
             f"frame periods off the time their index stands for at {self.fps:.10g} fps (the median of {self.WINDOW} "
             f"frames; the start is where {self.anchors} put it, {self.start_ms / 1000:.3f} s): frame {first} is "
             f"stamped {(offset - self.start_ms + first * self.period_ms) / 1000:.3f} s after it but stands for "
@@ -351,11 +352,7 @@ def check_decoded_count(source: Path, decoded: int, listed: int, fps: float) -> 
 
 def audio_path(split_dir: Path) -> Path:
     """The split's audio file (exactly one of AUDIO_NAMES)."""
-    found = [split_dir / n for n in AUDIO_NAMES if (split_dir / n).exists()]
-    if len(found) > 1:
-        raise SceneFormatError(f"{split_dir}: holds {' and '.join(p.name for p in found)}; a split has one audio "
-                               "file, remove the others")
-    return _find_one(split_dir, AUDIO_NAMES, "audio")
+    return _find_one(split_dir, AUDIO_NAMES, "audio", "audio file", ", ".join(AUDIO_NAMES))
 
 
 @dataclass(frozen=True)
