@@ -68,6 +68,30 @@ def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
             pairwise_distances(sequence_means(zv, ids), "median"))
 
 
+VISUAL_RULES = ("joined", "z_visual", "image_stats", "max", "mean", "three-way min")
+
+
+def visual_rule_scores(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
+                       recording_ids: np.ndarray | None, k: int, audio_key: str = "audio") -> dict[str, float]:
+    """NMI (x100) of average linkage of the true runs into k clusters under min(audio, visual), for each way in
+    VISUAL_RULES of making the visual distance from z_visual's and the image statistics' (each median-scaled
+    alone; "joined" is the members' side, both standardised and concatenated before one distance; "three-way
+    min" lets either descriptor call a pair alike: min(audio, z_visual, statistics))."""
+    ids, da, dj = true_run_sides(features, truth, lag, recording_ids, audio_key)
+    dz, ds = (pairwise_distances(sequence_means(joined([features[key]]), ids), "median")
+              for key in ("visual", "image_stats"))
+    visual = {"joined": dj, "z_visual": dz, "image_stats": ds, "max": np.maximum(dz, ds), "mean": (dz + ds) / 2,
+              "three-way min": np.minimum(dz, ds)}
+    return {name: _average_linkage_nmi(np.minimum(da, visual[name]), k, ids, truth) for name in VISUAL_RULES}
+
+
+def _average_linkage_nmi(d: np.ndarray, k: int, ids: np.ndarray, truth: np.ndarray) -> float:
+    d = d.copy()
+    np.fill_diagonal(d, 0.0)
+    labels = cut_tree(linkage(squareform(d, checks=False), "average"), n_clusters=min(k, len(d))).ravel()
+    return nmi(truth, labels[ids])
+
+
 def run_audio_key(logged: dict) -> str:
     """The audio side a run's eq. 3 read, from its logged ``cluster`` metrics: the MFCCs where its audio fallback
     replaced z_audio (``audio_fallback`` logged as 1), else z_audio (also where the key is absent).
@@ -89,10 +113,7 @@ def merge_scores(truth: np.ndarray, ids: np.ndarray, da: np.ndarray, dv: np.ndar
     rules = {**{rule_name(p): lambda p=p: power_mean(da, dv, p) for p in POWERS},
              "audio": lambda: da.copy(), "visual": lambda: dv.copy()}
     for name, rule in rules.items():
-        d = rule()
-        np.fill_diagonal(d, 0.0)
-        labels = cut_tree(linkage(squareform(d, checks=False), "average"), n_clusters=min(k, len(d))).ravel()
-        scores[name] = nmi(truth, labels[ids])
+        scores[name] = _average_linkage_nmi(rule(), k, ids, truth)
     return scores
 
 
@@ -112,16 +133,18 @@ def run_names(run, truth: np.ndarray, ids: np.ndarray) -> list[str]:
     return names
 
 
-def main(roots: list[str], pairs: bool = False) -> None:
+def main(roots: list[str], pairs: bool = False, visual_rules: bool = False) -> None:
     totals: dict[str, list[float]] = {}
     for run in finished_runs(roots):
         dm = run.datamodule
         truth = dm.labels("train")
         recordings = dm.splits["train"].recording_ids
         logged = run.metrics["cluster"]
-        ids, da, dv = true_run_sides(run.train_features(), truth, int(logged.get("lag_frames", 0)), recordings,
-                                     run_audio_key(logged))
-        scores = merge_scores(truth, ids, da, dv, dm.num_classes)
+        lag, audio_key = int(logged.get("lag_frames", 0)), run_audio_key(logged)
+        features = run.train_features()
+        ids, da, dv = true_run_sides(features, truth, lag, recordings, audio_key)
+        scores = (visual_rule_scores(features, truth, lag, recordings, dm.num_classes, audio_key)
+                  if visual_rules else merge_scores(truth, ids, da, dv, dm.num_classes))
         if not totals:
             print("| run | runs | " + " | ".join(scores) + " |\n|---|---|" + "---|" * len(scores))
         for name, v in scores.items():
@@ -140,5 +163,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("roots", nargs="+")
     ap.add_argument("--pairs", action="store_true", help="print both sides' distances between the true runs")
+    ap.add_argument("--visual-rules", action="store_true",
+                    help="score eq. 3's minimum with the visual side made in each way of VISUAL_RULES instead")
     args = ap.parse_args()
-    main(args.roots, args.pairs)
+    main(args.roots, args.pairs, args.visual_rules)

@@ -342,6 +342,33 @@ def test_true_runs_scores_each_merge_rule_on_the_true_runs():
         "mfcc", "audio", "audio"]
 
 
+def test_true_runs_visual_rules_make_the_visual_side_from_each_descriptor():
+    """bench/true_runs.py --visual-rules: the audio calls every pair of runs equally apart (1 once median-scaled);
+    the image statistics put B's and C's first runs nearer to each other than to their classes' second runs,
+    z_visual puts each class's two runs a little apart and the classes far apart. The maximum and z_visual alone
+    keep the three classes; the statistics alone and the three-way minimum (either descriptor may call a pair
+    alike) join B with C."""
+    import true_runs
+
+    rng = np.random.default_rng(0)
+    order = ["A1", "B1", "C1", "A2", "B2", "C2"]
+    zv = {"A1": (0.0, 0.0), "A2": (0.0, 0.0), "B1": (10.0, 0.0), "B2": (11.0, 0.0), "C1": (0.0, 10.0),
+          "C2": (0.0, 11.0)}
+    stats = {"A1": (0.0, 0.0), "A2": (0.0, 0.0), "B1": (10.0, 0.0), "C1": (10.2, 0.0), "B2": (10.0, 2.0),
+             "C2": (10.2, 2.0)}
+    truth = np.repeat([{"A": 0, "B": 1, "C": 2}[r[0]] for r in order], 40)
+    noise = lambda d=2: rng.normal(0, 0.01, (len(truth), d))  # noqa: E731
+    features = {"audio": np.repeat(10 * np.eye(6), 40, axis=0) + noise(6),
+                "visual": np.repeat([zv[r] for r in order], 40, axis=0) + noise(),
+                "image_stats": np.repeat([stats[r] for r in order], 40, axis=0) + noise()}
+    scores = true_runs.visual_rule_scores(features, truth, 0, None, 3)
+    assert list(scores) == list(true_runs.VISUAL_RULES)
+    for rule in ("z_visual", "max"):
+        assert scores[rule] == pytest.approx(100.0), rule
+    for rule in ("image_stats", "three-way min"):
+        assert scores[rule] < 80, rule
+
+
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
     """bench/heading_statistics.py: a quarter turn swaps the vertical and horizontal differences (stripes along the
     rows change along the columns once turned), and only segments of one class and one look at two headings pair."""
