@@ -5,11 +5,14 @@
 3. classifier  fit a ResNet on images + pseudo labels;
 4. test        camera-only predictions on the test split, mapped to class names by the Hungarian map fitted on the
                train split's ground truth, scored as the paper's Table III.
-Everything lands in the Hydra run directory: metrics.json, pseudo_labels.csv, checkpoints/, tensorboard/.
+Everything lands in the Hydra run directory: metrics.json, pseudo_labels.csv, test_predictions.csv, checkpoints/,
+tensorboard/.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import time
 import zlib
@@ -28,7 +31,7 @@ from terrain.callbacks import PseudoLabelCallback, PseudoLabels
 from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
 from terrain.checks import is_int
-from terrain.io import atomic_write_json
+from terrain.io import atomic_path, atomic_write_json
 from terrain.log import RankedLogger
 from terrain.runs import RUN_FILE, config_differences, peak_rss_mib, read_run, write_run
 
@@ -243,6 +246,8 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         timings["test_s"] = time.perf_counter() - t
         peak_mib["test"] = peak_rss_mib()
         metrics["test"] = {**classifier.test_scores, "frames_per_s": dm.n_frames("test") / timings["test_s"]}
+        if trainer.is_global_zero:
+            write_test_predictions(out / "test_predictions.csv", dm, classifier.test_predictions)
         tb = next((lg for lg in trainer.loggers if isinstance(lg, L.pytorch.loggers.TensorBoardLogger)), None)
         if tb is not None and trainer.is_global_zero:
             tb.experiment.add_figure("test/confusion", confusion_figure(metrics["test"]["confusion"], dm.classes,
@@ -252,6 +257,23 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         log.warning("no test scores: the train split has no labels.csv, so no map from clusters to class names "
                     "could be fitted (add train/labels.csv, or use predict's cluster ids)")
     return finish(cfg, out, metrics, timings, wall, record)
+
+
+def write_test_predictions(path: Path, dm, predictions: dict[str, np.ndarray]) -> None:
+    """``frame,label,predicted,recording`` for every test frame (the true class, the class the camera-only
+    classifier named), atomically: which frames Table III's scores count wrong."""
+    truth, n = dm.labels("test"), dm.n_frames("test")
+    if not np.array_equal(predictions["index"], np.arange(n)):  # every frame once, in order (DDP gathers shares)
+        raise RuntimeError(f"the test loop named {len(predictions['index'])} frames, not each of the test split's {n} "
+                           "once")
+    test = dm.splits["test"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["frame", "label", "predicted", "recording"])
+    for i, c in zip(predictions["index"], predictions["class"]):
+        w.writerow([int(i), dm.classes[truth[i]], dm.classes[c], test.recordings[test.recording_ids[i]]])
+    with atomic_path(path) as tmp:
+        tmp.write_text(buf.getvalue())
 
 
 def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float, record: dict) -> float:

@@ -43,3 +43,14 @@ def make_recorded_split(root: Path, n_frames: int = 60, fps: float = 30.0, rate:
     for split in ("train", "test"):
         write_split(root / split, frames, audio, rate, fps, labels=labels, as_frames_folder=frames_folder)
     return root
+
+
+def check_test_predictions_match(run: Path, metrics: dict) -> None:
+    """test_predictions.csv names every test frame once, in order, and its (label, predicted) pairs are the
+    confusion matrix that metrics.json's test scores come from."""
+    rows = read_csv(run / "test_predictions.csv")
+    assert [int(r["frame"]) for r in rows] == list(range(metrics["n_test_frames"]))
+    table = np.zeros((len(metrics["classes"]),) * 2, int)
+    np.add.at(table, ([metrics["classes"].index(r["label"]) for r in rows],
+                      [metrics["classes"].index(r["predicted"]) for r in rows]), 1)
+    assert table.tolist() == metrics["test"]["confusion"]

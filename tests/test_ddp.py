@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import check_test_predictions_match
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -32,6 +34,8 @@ def test_two_process_ddp_gives_the_single_process_pseudo_labels(tmp_path):
     # the test loop ran on both ranks and counted every test frame exactly once (no sampler padding)
     assert sum(c["support"] for c in metrics["test"]["per_class"].values()) == metrics["n_test_frames"] == 151
     assert 0.0 <= metrics["test"]["accuracy_majority_map"] <= 100.0  # the diagnostic's metric synced, no hang
+    # ... and test_predictions.csv holds both ranks' frames (75 and 76), each once, as the synced confusion counts
+    check_test_predictions_match(run, metrics)
 
     from hydra.utils import instantiate
     from omegaconf import OmegaConf

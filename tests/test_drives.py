@@ -135,6 +135,8 @@ def test_a_two_drive_scene_runs_end_to_end(tmp_path):
 
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["n_train_frames"] == 270 and metrics["n_test_frames"] == 270 and "accuracy" in metrics["test"]
+    tested = read_csv(tmp_path / "run" / "test_predictions.csv")
+    assert [r["recording"] for r in tested] == ["d1"] * 120 + ["d2"] * 150
 
 
 def test_drives_with_frames_of_different_sizes_are_refused(tmp_path):

@@ -13,7 +13,7 @@ import torch
 from scipy.optimize import linear_sum_assignment
 from sklearn.metrics import accuracy_score, f1_score, normalized_mutual_info_score
 
-from helpers import CONF, make_cfg, read_csv
+from helpers import CONF, check_test_predictions_match, make_cfg, read_csv
 from terrain.train import train
 
 EXPERIMENTS = sorted(p.stem for p in Path(CONF, "experiment").glob("*.yaml"))
@@ -36,6 +36,7 @@ def check_metrics_match_files(run: Path, metrics: dict) -> None:
         assert confusion.sum() == metrics["n_test_frames"]
         assert metrics["test"]["accuracy"] == pytest.approx(100 * np.trace(confusion) / confusion.sum(), abs=1e-4)
         assert [metrics["test"]["per_class"][c]["support"] for c in metrics["classes"]] == confusion.sum(1).tolist()
+        check_test_predictions_match(run, metrics)
 
 
 @pytest.mark.slow
@@ -198,6 +199,25 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
         train(cfg)
 
 
+def test_test_predictions_refuse_a_test_loop_that_missed_or_repeated_frames(tmp_path):
+    """test_predictions.csv must name each test frame once (a DDP gather that kept one rank's share, or a sampler
+    that pads with repeats, would misalign the file with the split): refused, and nothing is written."""
+    from types import SimpleNamespace
+
+    from terrain.train import write_test_predictions
+
+    dm = SimpleNamespace(labels=lambda split: np.array([0, 1, 0]), n_frames=lambda split: 3, classes=["A", "B"],
+                         splits={"test": SimpleNamespace(recordings=["d"], recording_ids=np.zeros(3, int))})
+    for index in ([0, 2], [0, 1, 1], [1, 0, 2]):
+        with pytest.raises(RuntimeError, match=rf"named {len(index)} frames, not each of the test split's 3 once"):
+            write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array(index), "class": np.zeros(len(index), int)})
+    assert not list(tmp_path.iterdir())
+    write_test_predictions(tmp_path / "t.csv", dm, {"index": np.arange(3), "class": np.array([1, 1, 0])})
+    assert read_csv(tmp_path / "t.csv") == [{"frame": "0", "label": "A", "predicted": "B", "recording": "d"},
+                                            {"frame": "1", "label": "B", "predicted": "B", "recording": "d"},
+                                            {"frame": "2", "label": "A", "predicted": "A", "recording": "d"}]
+
+
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")  # the epoch-end hook runs without a Trainer here
 def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
     """The paper's macro F1 averages over every terrain class; torchmetrics' own "macro" would drop a class that
@@ -209,11 +229,14 @@ def test_macro_f1_counts_a_class_the_test_split_lacks_as_zero():
     model = TerrainClassifier(2, backbone="resnet18", class_names=["A", "B", "C"], cluster_to_class=[0, 1])
     truth = torch.tensor([0, 0, 1, 1, 1, 0])
     logits = torch.tensor([[2.0, 0], [2, 0], [0, 2], [2, 0], [0, 2], [0, 2]])
-    model.forward = lambda images: logits
-    model.test_step({"image": torch.zeros(6, 3, 8, 8), "label": truth, "index": torch.arange(6)}, 0)
+    batches = iter([logits[3:], logits[:3]])
+    model.forward = lambda images: next(batches)
+    model.test_step({"image": torch.zeros(3, 3, 8, 8), "label": truth[3:], "index": torch.arange(3, 6)}, 0)
+    model.test_step({"image": torch.zeros(3, 3, 8, 8), "label": truth[:3], "index": torch.arange(3)}, 1)
     model.on_test_epoch_end()
     pred = logits.argmax(1).numpy()
-    # each frame's named class, by index, for scores on subsets of frames (classifier_seeds' accuracy by look)
+    # each frame's named class in frame order, whatever order the batches came in (for scores on subsets of
+    # frames: classifier_seeds' accuracy by look; test_predictions.csv)
     assert model.test_predictions["index"].tolist() == list(range(6))
     assert model.test_predictions["class"].tolist() == pred.tolist()  # cluster_to_class is the identity here
     assert model.test_scores["macro_f1"] == pytest.approx(

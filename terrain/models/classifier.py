@@ -48,7 +48,8 @@ class TerrainClassifier(L.LightningModule):
     across DDP ranks), ``test/accuracy``, ``test/macro_f1``, ``test/nmi`` (and ``test/accuracy_majority_map``
     where that map was given) are logged, and ``test_scores`` holds those plus per-class precision / recall / F1 /
     support and the confusion matrix, all in percent. ``test_predictions`` holds the class named for each test
-    frame this process saw (``index``, ``class``; under DDP its rank's share), for scores on subsets of frames.
+    frame (``index``, ``class``, in frame order; under DDP gathered from every rank), for scores on subsets of
+    frames; the run writes it as test_predictions.csv.
     """
 
     stage = "classifier"  # which data.frame_stride entry the DataModule uses while this module is fitted
@@ -142,11 +143,23 @@ class TerrainClassifier(L.LightningModule):
         if hasattr(self, "test_accuracy_majority_map"):
             self.test_accuracy_majority_map.update(self.majority_class_of_cluster[clusters], batch["label"])
 
+    def _gather_test_predicted(self) -> torch.Tensor:
+        """(2, n) int64 on the CPU: every test frame's index and the class named for it, from every DDP rank (the
+        sampler gives each frame to one rank; ranks' shares differ by up to one frame, so they are padded for the
+        gather and cut back)."""
+        local = torch.cat(self._test_predicted, dim=1) if self._test_predicted else torch.zeros(2, 0, dtype=torch.long)
+        if self._trainer is None or self._trainer.world_size <= 1:  # (the hook may run without a Trainer)
+            return local
+        counts = self.all_gather(torch.tensor(local.shape[1], device=self.device)).reshape(-1).cpu()
+        padded = torch.full((2, int(counts.max())), -1, dtype=torch.long, device=self.device)
+        padded[:, :local.shape[1]] = local.to(self.device)
+        shares = self.all_gather(padded).reshape(len(counts), 2, -1).cpu()
+        return torch.cat([share[:, :int(n)] for share, n in zip(shares, counts)], dim=1)
+
     def on_test_epoch_end(self) -> None:
-        # the class named for each test frame this process saw (under DDP: its rank's share), by frame index
-        index, predicted = torch.cat(self._test_predicted, dim=1).numpy() if self._test_predicted \
-            else (np.zeros(0, dtype=np.int64),) * 2
-        self.test_predictions = {"index": index, "class": predicted}
+        predicted = self._gather_test_predicted()
+        order = torch.argsort(predicted[0], stable=True)
+        self.test_predictions = {"index": predicted[0, order].numpy(), "class": predicted[1, order].numpy()}
         self._test_predicted = []
         m = {k: v.cpu() for k, v in self.test_metrics.compute().items()}
         confusion = m["confusion"].long()
