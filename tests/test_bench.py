@@ -495,14 +495,20 @@ def test_error_kinds_class_distances_average_each_two_classes_sequence_pairs():
     assert got["min"] == pytest.approx(np.array([[1.0, 1.5], [1.5, 1.0]]))
 
 
-def test_sequence_class_table_refuses_negative_ids():
-    """np.add.at would wrap a negative id onto the last row or column without a word."""
+def test_sequence_class_table_refuses_negative_and_huge_ids():
+    """np.add.at would wrap a negative id onto the last row or column without a word; a huge id would raise
+    MemoryError."""
     from terrain.clustering.diagnostics import sequence_class_table
 
     with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
         sequence_class_table([0, -1], [0, 0])
     with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
         sequence_class_table([0, 1], [-1, 0])
+    # ... and a stray huge id is refused by name before a table with a row per id is allocated
+    with pytest.raises(ValueError, match=r"sequence_ids go up to 1000000000000 for 2 frames: they must number the "
+                                         r"sequences 0\.\.n-1"):
+        sequence_class_table([0, 1], [0, 10 ** 12])
+    assert sequence_class_table([0, 1], [0, 1]).tolist() == [[1, 0], [0, 1]]
 
 
 def test_texture_scale_at_scale_one_is_the_shipped_statistic_and_coarser_scales_drop_finer_texture():
