@@ -92,6 +92,26 @@ def _average_linkage_nmi(d: np.ndarray, k: int, ids: np.ndarray, truth: np.ndarr
     return nmi(truth, labels[ids])
 
 
+VETO_THRESHOLDS = (0.9, 1.0, 1.1, 1.25, 1.5)
+
+
+def veto_distance(da: np.ndarray, dv: np.ndarray, tau: float) -> np.ndarray:
+    """min(da, dv), except where max(da, dv) >= tau: there the maximum (a modality that calls a pair as far apart
+    as a typical pair vetoes the other's "alike").
+
+    >>> veto_distance(np.array([0.1, 0.1, 0.5]), np.array([1.2, 0.8, 0.3]), 1.0).tolist()
+    [1.2, 0.1, 0.3]
+    """
+    return np.where(np.maximum(da, dv) >= tau, np.maximum(da, dv), np.minimum(da, dv))
+
+
+def veto_scores(truth: np.ndarray, ids: np.ndarray, da: np.ndarray, dv: np.ndarray, k: int) -> dict[str, float]:
+    """NMI (x100) of average linkage of the runs into k clusters under eq. 3's minimum ("min") and under
+    :func:`veto_distance` for each tau in VETO_THRESHOLDS ("veto <tau>")."""
+    rules = {"min": np.minimum(da, dv), **{f"veto {t:g}": veto_distance(da, dv, t) for t in VETO_THRESHOLDS}}
+    return {name: _average_linkage_nmi(d, k, ids, truth) for name, d in rules.items()}
+
+
 def run_audio_key(logged: dict) -> str:
     """The audio side a run's eq. 3 read, from its logged ``cluster`` metrics: the MFCCs where its audio fallback
     replaced z_audio (``audio_fallback`` logged as 1), else z_audio (also where the key is absent).
@@ -133,7 +153,7 @@ def run_names(run, truth: np.ndarray, ids: np.ndarray) -> list[str]:
     return names
 
 
-def main(roots: list[str], pairs: bool = False, visual_rules: bool = False) -> None:
+def main(roots: list[str], pairs: bool = False, visual_rules: bool = False, veto: bool = False) -> None:
     totals: dict[str, list[float]] = {}
     for run in finished_runs(roots):
         dm = run.datamodule
@@ -143,8 +163,12 @@ def main(roots: list[str], pairs: bool = False, visual_rules: bool = False) -> N
         lag, audio_key = int(logged.get("lag_frames", 0)), run_audio_key(logged)
         features = run.train_features()
         ids, da, dv = true_run_sides(features, truth, lag, recordings, audio_key)
-        scores = (visual_rule_scores(features, truth, lag, recordings, dm.num_classes, audio_key)
-                  if visual_rules else merge_scores(truth, ids, da, dv, dm.num_classes))
+        if visual_rules:
+            scores = visual_rule_scores(features, truth, lag, recordings, dm.num_classes, audio_key)
+        elif veto:
+            scores = veto_scores(truth, ids, da, dv, dm.num_classes)
+        else:
+            scores = merge_scores(truth, ids, da, dv, dm.num_classes)
         if not totals:
             print("| run | runs | " + " | ".join(scores) + " |\n|---|---|" + "---|" * len(scores))
         for name, v in scores.items():
@@ -165,5 +189,9 @@ if __name__ == "__main__":
     ap.add_argument("--pairs", action="store_true", help="print both sides' distances between the true runs")
     ap.add_argument("--visual-rules", action="store_true",
                     help="score eq. 3's minimum with the visual side made in each way of VISUAL_RULES instead")
+    ap.add_argument("--veto", action="store_true",
+                    help="score eq. 3's minimum with a veto at each tau of VETO_THRESHOLDS instead")
     args = ap.parse_args()
-    main(args.roots, args.pairs, args.visual_rules)
+    if args.visual_rules and args.veto:
+        ap.error("--visual-rules and --veto print different tables: give one")
+    main(args.roots, args.pairs, args.visual_rules, args.veto)

@@ -327,6 +327,10 @@ def test_true_runs_scores_each_merge_rule_on_the_true_runs():
     scores = true_runs.merge_scores(truth, ids, da, dv, 3)
     assert scores["min"] < 70 and scores["p=1"] == pytest.approx(100.0) == scores["p=2"]
     assert scores["audio"] < 70 and scores["visual"] == pytest.approx(100.0)  # each side alone
+    # --veto: vision puts B and C at least a typical pair apart, so it overrules the audio's "alike"
+    vetoed = true_runs.veto_scores(truth, ids, da, dv, 3)
+    assert list(vetoed) == ["min", *(f"veto {t:g}" for t in true_runs.VETO_THRESHOLDS)]
+    assert vetoed["min"] == scores["min"] and vetoed["veto 0.9"] == pytest.approx(100.0)
     # two drives: a run continuing across the drive boundary is two runs
     ids2, da2, _ = true_runs.true_run_sides(features, np.zeros(len(truth), int), 0, np.repeat([0, 1], 150))
     assert ids2.max() == 1 and da2.shape == (2, 2)
@@ -367,6 +371,21 @@ def test_true_runs_visual_rules_make_the_visual_side_from_each_descriptor():
         assert scores[rule] == pytest.approx(100.0), rule
     for rule in ("image_stats", "three-way min"):
         assert scores[rule] < 80, rule
+
+
+def test_adjacent_join_joins_neighbours_both_modalities_call_alike_within_a_drive():
+    """bench/adjacent_join.py: sequences 0-1 are alike in both modalities (joined), 1-2 only in the audio (kept
+    apart: both must agree), 2-3 alike but across a drive boundary (kept apart); groups stay contiguous."""
+    from adjacent_join import join_adjacent
+
+    ids = np.repeat(np.arange(4), 3)
+    da = np.array([[0, .1, .9, .9], [.1, 0, .1, .9], [.9, .1, 0, .1], [.9, .9, .1, 0]])
+    dv = np.array([[0, .2, .9, .9], [.2, 0, .8, .9], [.9, .8, 0, .1], [.9, .9, .1, 0]])
+    drives = np.repeat([0, 1], [9, 3])
+    assert join_adjacent(ids, drives, da, dv, 0.5).tolist() == np.repeat([0, 0, 1, 2], 3).tolist()
+    assert join_adjacent(ids, None, da, dv, 0.5).tolist() == np.repeat([0, 0, 1, 1], 3).tolist()
+    assert join_adjacent(ids, drives, da, dv, 0.15).tolist() == ids.tolist()  # 0-1's vision (0.2) is too far
+    assert join_adjacent(ids, None, da, dv, 1.0).tolist() == [0] * 12
 
 
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
