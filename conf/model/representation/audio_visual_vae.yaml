@@ -1,5 +1,6 @@
-# The paper's two VAEs, trained in one fit. Latent sizes are equal so that eq. 3's min() compares distances of
-# comparable scale (both posteriors are pulled towards N(0, I)); see docs/MODELS.md.
+# The paper's two VAEs, trained in one fit. Equal latent sizes do not put eq. 3's two distances on one scale
+# (the visual posterior means spread several times wider): the clusterers scale them first (clustering.scale;
+# docs/MODELS.md).
 _target_: terrain.models.AudioVisualVAE
 audio:
   input_dim: ${data.features.n_mfcc}
