@@ -9,12 +9,25 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
+import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 import terrain  # noqa: F401  (registers the configs' resolvers)
 from terrain.callbacks import encode_split
+from terrain.inference import map_batches
 from terrain.models import AudioVisualVAE
+
+
+def turned_mean(encode, batches, module) -> np.ndarray:
+    """``encode(images)`` averaged over each batch's images and their three quarter turns, rows in batch order."""
+    def pooled(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        images = batch["image"]
+        if images.shape[-1] != images.shape[-2]:
+            raise ValueError(f"quarter turns need square frames, got {tuple(images.shape[-2:])}")
+        return {"turned": torch.stack([encode(torch.rot90(images, k, (2, 3))) for k in range(4)]).mean(0)}
+
+    return map_batches(module, batches, pooled)["turned"]
 
 
 @dataclass
@@ -37,6 +50,12 @@ class FinishedRun:
         """The train split encoded by the run's AudioVisualVAE (and the frames' image statistics)."""
         model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
         return encode_split(model, self.datamodule, "train")
+
+    def turned_visual(self) -> np.ndarray:
+        """(n_frames, latent) z_visual of every train frame as the mean of the visual encoder's posterior means
+        over the crop and its three quarter turns: the same for a frame and for that frame turned by a quarter."""
+        model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
+        return turned_mean(model.nets["visual"].encode, self.datamodule.frames_dataloader("train"), model)
 
 
 def synthetic_runs(roots: list[str], split: str = "train") -> Iterator[tuple[FinishedRun, Any]]:

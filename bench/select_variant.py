@@ -129,6 +129,17 @@ CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor
     "image_stats": "unoriented"}
 
 
+# ... with z_visual turned heading-free: wherever a member reads z_visual (eq. 3's visual side beside the image
+# statistics, the joint proposal, the lag estimate, the gate), the mean of the visual encoder's posterior means
+# over the crop and its three quarter turns (FinishedRun.turned_visual). For a candidate entry "z_visual":
+# "turned", candidate_features reads the run's "visual_turned" features (docs/RESULTS.md, the rule in "Not
+# measured yet" written before any fit)
+CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50 turned"] = {
+    **CANDIDATES["consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"],
+    "z_visual": "turned"}
+FEATURE_MAPPINGS = ("image_stats", "z_visual")  # candidate entries that map the features, not parameters
+
+
 def unoriented(stats: np.ndarray) -> np.ndarray:
     """image_statistics' 12 columns (mean, std, vertical and horizontal neighbour differences, 3 channels each)
     with the last six as the sum and the absolute difference of the two directions.
@@ -141,16 +152,21 @@ def unoriented(stats: np.ndarray) -> np.ndarray:
 
 
 def candidate_features(params: dict, features: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The features a candidate is fitted on: the run's, with its "image_stats" mapping applied."""
+    """The features a candidate is fitted on: the run's, with its "image_stats" and "z_visual" mappings applied
+    ("turned": the run's "visual_turned" features as z_visual)."""
     if params.get("image_stats") == "unoriented":
-        return {**features, "image_stats": unoriented(features["image_stats"])}
+        features = {**features, "image_stats": unoriented(features["image_stats"])}
+    if params.get("z_visual") == "turned":
+        if "visual_turned" not in features:
+            raise ValueError("this candidate reads the run's turned z_visual: add features['visual_turned'] = "
+                             "run.turned_visual() (bench/finished_runs.py), as bench/select_variant.py does")
+        features = {**features, "visual": features["visual_turned"]}
     return features
 
 
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""
-    params = dict(params)
-    params.pop("image_stats", None)  # a mapping of the features (candidate_features), not a parameter
+    params = {k: v for k, v in params.items() if k not in FEATURE_MAPPINGS}  # (candidate_features applies them)
     consensus = params.pop("consensus", None)
     if consensus is None:
         return FeatureSwitchingClustering(k, random_state=seed, **params)
@@ -204,6 +220,8 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
     for run in finished_runs(roots):
         metrics, cfg, dm = run.metrics, run.cfg, run.datamodule
         features = run.train_features()
+        if any(p.get("z_visual") == "turned" for p in candidates.values()):
+            features["visual_turned"] = run.turned_visual()
         k = dm.num_classes
         drives = drive_kwargs(dm.splits["train"].recording_ids)  # as the run itself fits
         row = []

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
 import merge_diagnose
 import pool_select
@@ -386,6 +387,32 @@ def test_adjacent_join_joins_neighbours_both_modalities_call_alike_within_a_driv
     assert join_adjacent(ids, None, da, dv, 0.5).tolist() == np.repeat([0, 0, 1, 1], 3).tolist()
     assert join_adjacent(ids, drives, da, dv, 0.15).tolist() == ids.tolist()  # 0-1's vision (0.2) is too far
     assert join_adjacent(ids, None, da, dv, 1.0).tolist() == [0] * 12
+
+
+def test_turned_visual_is_the_same_for_a_frame_and_for_it_turned_by_a_quarter():
+    """bench/finished_runs.py turned_mean: an encoder that reads the top row only gives a frame and its quarter
+    turn different codes; their means over the four turns agree, and are that mean (not one turn's code). A
+    frame that is not square is refused by name. select_variant's "turned" candidate reads them as z_visual."""
+    from finished_runs import turned_mean
+    from select_variant import candidate_features
+
+    torch.manual_seed(0)
+    frame = torch.rand(1, 3, 4, 4)
+    encode = lambda images: images[:, :, 0, :].flatten(1)  # noqa: E731  (not turn-invariant)
+    batches = [{"image": frame}, {"image": torch.rot90(frame, 1, (2, 3))}]
+    module = torch.nn.Linear(1, 1)
+    assert not torch.allclose(encode(batches[0]["image"]), encode(batches[1]["image"]))
+    pooled = turned_mean(encode, batches, module)
+    assert pooled.shape == (2, 12)
+    np.testing.assert_allclose(pooled[0], pooled[1], rtol=1e-6)
+    expected = torch.stack([encode(torch.rot90(frame, k, (2, 3))) for k in range(4)]).mean(0)
+    np.testing.assert_allclose(pooled[0], expected[0].numpy(), rtol=1e-6)
+    with pytest.raises(ValueError, match=r"quarter turns need square frames, got \(4, 6\)"):
+        turned_mean(encode, [{"image": torch.rand(1, 3, 4, 6)}], module)
+    features = {"visual": np.zeros((2, 12)), "visual_turned": pooled}
+    assert candidate_features({"z_visual": "turned"}, features)["visual"] is pooled
+    with pytest.raises(ValueError, match=r"reads the run's turned z_visual"):
+        candidate_features({"z_visual": "turned"}, {"visual": np.zeros((2, 12))})
 
 
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
