@@ -57,7 +57,7 @@ from terrain.synthetic.library import CLASS_LIBRARY
 
 from finished_runs import synthetic_runs  # bench/
 from segment_labels import segment_errors
-from select_variant import CANDIDATES, candidate_features, make, overrides, with_settings
+from select_variant import CANDIDATES, candidate_features, make, overrides, run_features, with_settings
 
 SHIPPED = ("median x4", "consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50")
 AUDIO_KMEANS = "audio kmeans"
@@ -169,7 +169,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
         check_route_length(run.path, route, len(truth))
         half = round(float(run.cfg.data.features.window_s) * dm.scene.fps / 2)
         kinds = frame_kinds(route.frame_wheel_class, route.frame_camera_class, half)
-        features = run.train_features()
+        features = run_features(run, candidates.values())
         drives = drive_kwargs(dm.splits["train"].recording_ids)
         shares = ", ".join(f"{100 * kinds[kind].mean():.1f}" for kind in KINDS)
         fits = {AUDIO_KMEANS: FrameClustering(method="kmeans", feature_keys=["audio"], n_clusters=k,

@@ -164,6 +164,14 @@ def candidate_features(params: dict, features: dict[str, np.ndarray]) -> dict[st
     return features
 
 
+def run_features(run, candidates) -> dict[str, np.ndarray]:
+    """A finished run's train features, with the turned z_visual ("visual_turned") where a candidate reads it."""
+    features = run.train_features()
+    if any(params.get("z_visual") == "turned" for params in candidates):
+        features["visual_turned"] = run.turned_visual()
+    return features
+
+
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""
     params = {k: v for k, v in params.items() if k not in FEATURE_MAPPINGS}  # (candidate_features applies them)
@@ -219,9 +227,7 @@ def main(roots: list[str], only: list[str] | None = None, settings: dict | None 
     per_scene: dict[str, dict[str, list[float]]] = {}
     for run in finished_runs(roots):
         metrics, cfg, dm = run.metrics, run.cfg, run.datamodule
-        features = run.train_features()
-        if any(p.get("z_visual") == "turned" for p in candidates.values()):
-            features["visual_turned"] = run.turned_visual()
+        features = run_features(run, candidates.values())
         k = dm.num_classes
         drives = drive_kwargs(dm.splits["train"].recording_ids)  # as the run itself fits
         row = []

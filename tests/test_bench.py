@@ -413,6 +413,14 @@ def test_turned_visual_is_the_same_for_a_frame_and_for_it_turned_by_a_quarter():
     assert candidate_features({"z_visual": "turned"}, features)["visual"] is pooled
     with pytest.raises(ValueError, match=r"reads the run's turned z_visual"):
         candidate_features({"z_visual": "turned"}, {"visual": np.zeros((2, 12))})
+    # run_features encodes the turns only where a candidate reads them (4 passes of the visual encoder)
+    from types import SimpleNamespace
+
+    from select_variant import run_features
+
+    run = SimpleNamespace(train_features=lambda: {"visual": np.zeros((2, 12))}, turned_visual=lambda: pooled)
+    assert "visual_turned" not in run_features(run, [{}, {"image_stats": "unoriented"}])
+    assert run_features(run, [{}, {"z_visual": "turned"}])["visual_turned"] is pooled
 
 
 def test_heading_statistics_turns_the_frames_and_pairs_one_look_at_two_headings():
