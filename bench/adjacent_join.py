@@ -8,9 +8,11 @@ both modalities call alike are likely one stretch. For every run below the given
 bench/select_variant.py reads them) this fits the shipped `ours_plus`'s member (bench/select_variant.py's
 candidate of that name, without the consensus) at 4, 6 and 8 EM components per type, seeded by the run's seed,
 then fits it again on its own sequences with each pair of neighbours (within a drive) joined where both scaled
-distances of eq. 3 are below tau (the member's median scaling: 1 is a typical pair), for tau in TAUS. Per run it
-prints the means over the three counts of the NMI, the sequence ceiling (terrain.clustering.sequence_ceiling_nmi)
-and the number of sequences; then the means over the runs. Ground truth only scores: a development tool.
+distances of eq. 3 are below tau (the member's median scaling: 1 is a typical pair), for tau in TAUS. Where the
+gate keeps a modality from deciding, its distances are infinite and nothing is joined (the semi-real scenes).
+Per run it prints the means over the three counts of the NMI, the sequence ceiling
+(terrain.clustering.sequence_ceiling_nmi) and the number of sequences; then the means over the runs. Ground truth
+only scores: a development tool.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from terrain.callbacks.pseudo_labels import drive_kwargs
 from terrain.clustering import nmi, sequence_ceiling_nmi
 
 from finished_runs import finished_runs  # bench/
-from select_variant import CANDIDATES, candidate_features, make
+from select_variant import CANDIDATES, candidate_features, make, run_features
 
 MEMBER = "consensus x4,6,8 joint share0.05 stats lag deciders floor0.25 anchor30 fallback50"  # the shipped ours_plus
 COMPONENTS = (4, 6, 8)
@@ -59,7 +61,7 @@ def main(roots: list[str]) -> None:
         dm = run.datamodule
         truth, recordings, k = dm.labels("train"), dm.splits["train"].recording_ids, dm.num_classes
         drives = drive_kwargs(recordings)
-        features = candidate_features(params, run.train_features())
+        features = candidate_features(params, run_features(run, [params]))
         scores: dict[str, list[float]] = {}
         for components in COMPONENTS:
             member = {**params, "components_per_cluster": components}

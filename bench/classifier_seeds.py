@@ -152,8 +152,8 @@ def test_named(predictions: dict[str, np.ndarray], n_frames: int) -> np.ndarray:
     predicted = np.full(n_frames, -1, dtype=np.int64)
     predicted[predictions["index"]] = predictions["class"]
     if (predicted < 0).any():
-        raise ValueError(f"the test named {int((predicted >= 0).sum())} of {n_frames} test frames (one process "
-                         "of several?): the accuracy by look needs every frame")
+        raise ValueError(f"the test named {int((predicted >= 0).sum())} of {n_frames} test frames (a test loop "
+                         "cut short?): the accuracy by look needs every frame")
     return predicted
 
 

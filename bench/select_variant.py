@@ -174,7 +174,7 @@ def run_features(run, candidates) -> dict[str, np.ndarray]:
 
 def make(params: dict, k: int, seed: int):
     """The candidate's clusterer for a scene of k classes and a run of that seed."""
-    params = {k: v for k, v in params.items() if k not in FEATURE_MAPPINGS}  # (candidate_features applies them)
+    params = {key: value for key, value in params.items() if key not in FEATURE_MAPPINGS}  # candidate_features
     consensus = params.pop("consensus", None)
     if consensus is None:
         return FeatureSwitchingClustering(k, random_state=seed, **params)

@@ -71,13 +71,13 @@ def true_run_sides(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
 VISUAL_RULES = ("joined", "z_visual", "image_stats", "max", "mean", "three-way min")
 
 
-def visual_rule_scores(features: dict[str, np.ndarray], truth: np.ndarray, lag: int,
-                       recording_ids: np.ndarray | None, k: int, audio_key: str = "audio") -> dict[str, float]:
+def visual_rule_scores(features: dict[str, np.ndarray], truth: np.ndarray, ids: np.ndarray, da: np.ndarray,
+                       dj: np.ndarray, k: int) -> dict[str, float]:
     """NMI (x100) of average linkage of the true runs into k clusters under min(audio, visual), for each way in
     VISUAL_RULES of making the visual distance from z_visual's and the image statistics' (each median-scaled
-    alone; "joined" is the members' side, both standardised and concatenated before one distance; "three-way
-    min" lets either descriptor call a pair alike: min(audio, z_visual, statistics))."""
-    ids, da, dj = true_run_sides(features, truth, lag, recording_ids, audio_key)
+    alone; "joined" is the members' side ``dj``, both standardised and concatenated before one distance;
+    "three-way min" lets either descriptor call a pair alike: min(audio, z_visual, statistics)). ``ids``, ``da``
+    and ``dj`` are :func:`true_run_sides`'s."""
     dz, ds = (pairwise_distances(sequence_means(joined([features[key]]), ids), "median")
               for key in ("visual", "image_stats"))
     visual = {"joined": dj, "z_visual": dz, "image_stats": ds, "max": np.maximum(dz, ds), "mean": (dz + ds) / 2,
@@ -164,7 +164,7 @@ def main(roots: list[str], pairs: bool = False, visual_rules: bool = False, veto
         features = run.train_features()
         ids, da, dv = true_run_sides(features, truth, lag, recordings, audio_key)
         if visual_rules:
-            scores = visual_rule_scores(features, truth, lag, recordings, dm.num_classes, audio_key)
+            scores = visual_rule_scores(features, truth, ids, da, dv, dm.num_classes)
         elif veto:
             scores = veto_scores(truth, ids, da, dv, dm.num_classes)
         else:

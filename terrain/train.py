@@ -31,7 +31,7 @@ from terrain.callbacks import PseudoLabelCallback, PseudoLabels
 from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
 from terrain.checks import is_int
-from terrain.io import atomic_path, atomic_write_json
+from terrain.io import atomic_write_json, atomic_write_text
 from terrain.log import RankedLogger
 from terrain.runs import RUN_FILE, config_differences, peak_rss_mib, read_run, write_run
 
@@ -260,20 +260,28 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
 
 
 def write_test_predictions(path: Path, dm, predictions: dict[str, np.ndarray]) -> None:
-    """``frame,label,predicted,recording`` for every test frame (the true class, the class the camera-only
-    classifier named), atomically: which frames Table III's scores count wrong."""
+    """``frame,label,predicted,recording`` for each test frame the test loop named (the true class, the class the
+    camera-only classifier named), in frame order, atomically: which frames Table III's scores count wrong. A
+    frame named twice, or an index outside the split, is refused (the rows would not be the split's frames);
+    fewer frames than the split has (``limit_test_batches``) are written with a warning."""
     truth, n = dm.labels("test"), dm.n_frames("test")
-    if not np.array_equal(predictions["index"], np.arange(n)):  # every frame once, in order (DDP gathers shares)
-        raise RuntimeError(f"the test loop named {len(predictions['index'])} frames, not each of the test split's {n} "
-                           "once")
+    index = np.asarray(predictions["index"])
+    if len(index) and (index.min() < 0 or index.max() >= n):
+        raise RuntimeError(f"the test loop named frame {int(index.max() if index.max() >= n else index.min())}, "
+                           f"outside the test split's {n} frames")
+    repeated = index[1:][np.diff(index) <= 0]
+    if len(repeated):
+        raise RuntimeError(f"the test loop named test frame {int(repeated[0])} twice or out of frame order")
+    if len(index) < n:
+        log.warning("test_predictions.csv holds %d of the test split's %d frames: the test loop was cut short "
+                    "(limit_test_batches?)", len(index), n)
     test = dm.splits["test"]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["frame", "label", "predicted", "recording"])
-    for i, c in zip(predictions["index"], predictions["class"]):
+    for i, c in zip(index, predictions["class"]):
         w.writerow([int(i), dm.classes[truth[i]], dm.classes[c], test.recordings[test.recording_ids[i]]])
-    with atomic_path(path) as tmp:
-        tmp.write_text(buf.getvalue())
+    atomic_write_text(path, buf.getvalue())
 
 
 def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float, record: dict) -> float:

@@ -366,9 +366,10 @@ def test_true_runs_visual_rules_make_the_visual_side_from_each_descriptor():
     features = {"audio": np.repeat(10 * np.eye(6), 40, axis=0) + noise(6),
                 "visual": np.repeat([zv[r] for r in order], 40, axis=0) + noise(),
                 "image_stats": np.repeat([stats[r] for r in order], 40, axis=0) + noise()}
-    scores = true_runs.visual_rule_scores(features, truth, 0, None, 3)
+    scores = true_runs.visual_rule_scores(features, truth, *true_runs.true_run_sides(features, truth, 0, None), 3)
     assert list(scores) == list(true_runs.VISUAL_RULES)
-    for rule in ("z_visual", "max"):
+    # z_visual alone, the maximum, the mean and the joined side keep the three classes
+    for rule in ("z_visual", "max", "mean", "joined"):
         assert scores[rule] == pytest.approx(100.0), rule
     for rule in ("image_stats", "three-way min"):
         assert scores[rule] < 80, rule
@@ -559,8 +560,8 @@ def test_sequence_class_table_refuses_negative_and_huge_ids():
     with pytest.raises(ValueError, match="labels_true and sequence_ids must be non-negative"):
         sequence_class_table([0, 1], [-1, 0])
     # ... and a stray huge id is refused by name before a table with a row per id is allocated
-    with pytest.raises(ValueError, match=r"sequence_ids go up to 1000000000000 for 2 frames: they must number the "
-                                         r"sequences 0\.\.n-1"):
+    with pytest.raises(ValueError, match=r"sequence_ids go up to 1000000000000 for 2 frames: they must be below the "
+                                         r"frame count"):
         sequence_class_table([0, 1], [0, 10 ** 12])
     assert sequence_class_table([0, 1], [0, 1]).tolist() == [[1, 0], [0, 1]]
 

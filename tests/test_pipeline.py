@@ -199,23 +199,31 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
         train(cfg)
 
 
-def test_test_predictions_refuse_a_test_loop_that_missed_or_repeated_frames(tmp_path):
-    """test_predictions.csv must name each test frame once (a DDP gather that kept one rank's share, or a sampler
-    that pads with repeats, would misalign the file with the split): refused, and nothing is written."""
+def test_test_predictions_refuse_a_frame_named_twice_or_outside_the_split(tmp_path, caplog):
+    """test_predictions.csv's rows must be the split's frames, each once (a DDP gather that repeated a rank's
+    share, or a sampler that pads with repeats, would count frames twice): refused by name, nothing written. A
+    test loop cut short (limit_test_batches) writes the frames it named, with a warning."""
     from types import SimpleNamespace
 
     from terrain.train import write_test_predictions
 
     dm = SimpleNamespace(labels=lambda split: np.array([0, 1, 0]), n_frames=lambda split: 3, classes=["A", "B"],
                          splits={"test": SimpleNamespace(recordings=["d"], recording_ids=np.zeros(3, int))})
-    for index in ([0, 2], [0, 1, 1], [1, 0, 2]):
-        with pytest.raises(RuntimeError, match=rf"named {len(index)} frames, not each of the test split's 3 once"):
+    for index, message in (([0, 1, 1], "named test frame 1 twice or out of frame order"),
+                           ([1, 0, 2], "named test frame 0 twice or out of frame order"),
+                           ([0, 3], "named frame 3, outside the test split's 3 frames"),
+                           ([-1, 0], "named frame -1, outside the test split's 3 frames")):
+        with pytest.raises(RuntimeError, match=message):
             write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array(index), "class": np.zeros(len(index), int)})
     assert not list(tmp_path.iterdir())
     write_test_predictions(tmp_path / "t.csv", dm, {"index": np.arange(3), "class": np.array([1, 1, 0])})
     assert read_csv(tmp_path / "t.csv") == [{"frame": "0", "label": "A", "predicted": "B", "recording": "d"},
                                             {"frame": "1", "label": "B", "predicted": "B", "recording": "d"},
                                             {"frame": "2", "label": "A", "predicted": "A", "recording": "d"}]
+    with caplog.at_level("WARNING"):
+        write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array([0, 2]), "class": np.array([1, 0])})
+    assert "holds 2 of the test split's 3 frames" in caplog.text
+    assert [r["frame"] for r in read_csv(tmp_path / "t.csv")] == ["0", "2"]
 
 
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")  # the epoch-end hook runs without a Trainer here
@@ -302,6 +310,7 @@ def test_unlabelled_train_split_runs_and_says_why_nothing_is_scored(tmp_path, ti
         value = train(cfg)
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert np.isnan(value) and "nmi" not in metrics["cluster"] and "test" not in metrics
+    assert not (tmp_path / "run" / "test_predictions.csv").exists()  # no map to class names: nothing to name
     assert "the train split has no labels.csv, so no map from clusters to class names" in caplog.text
     assert "optimized_metric cluster/nmi is not in metrics.json" in caplog.text
 
@@ -527,7 +536,7 @@ def test_accuracy_by_look_pairs_each_prediction_with_its_frame():
         {"unseen_look_share": 40.0, "accuracy_seen_looks": 100.0, "accuracy_unseen_looks": 50.0,
          "boundary_frames_left_out": 1})
     assert np.isnan(accuracy_by_look(named, truth, np.zeros(6, bool))["accuracy_unseen_looks"])
-    with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(one process of several\?\)"):
+    with pytest.raises(ValueError, match=r"the test named 5 of 6 test frames \(a test loop cut short\?\)"):
         test_named({"index": order[:5], "class": named[order[:5]]}, len(truth))
 
 

@@ -30,9 +30,10 @@ def sequence_class_table(labels_true, sequence_ids) -> np.ndarray:
         raise ValueError(f"labels_true and sequence_ids differ in length: {len(t)} vs {len(s)}")
     if t.min() < 0 or s.min() < 0:
         raise ValueError("labels_true and sequence_ids must be non-negative")
-    if s.max() >= len(s):  # (the table has a row per id: a stray huge id would ask for terabytes)
-        raise ValueError(f"sequence_ids go up to {int(s.max())} for {len(s)} frames: they must number the sequences "
-                         "0..n-1")
+    # a row per sequence id: a stray huge id would ask for terabytes (class ids index the scene's class list)
+    if s.max() >= len(s):
+        raise ValueError(f"sequence_ids go up to {int(s.max())} for {len(s)} frames: they must be below the frame "
+                         "count")
     table = np.zeros((int(s.max()) + 1, int(t.max()) + 1), dtype=np.int64)
     np.add.at(table, (s, t), 1)
     return table

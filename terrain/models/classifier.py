@@ -148,7 +148,8 @@ class TerrainClassifier(L.LightningModule):
         sampler gives each frame to one rank; ranks' shares differ by up to one frame, so they are padded for the
         gather and cut back)."""
         local = torch.cat(self._test_predicted, dim=1) if self._test_predicted else torch.zeros(2, 0, dtype=torch.long)
-        if self._trainer is None or self._trainer.world_size <= 1:  # (the hook may run without a Trainer)
+        # _trainer, not trainer: the property raises where the hook runs without one (unit tests call it directly)
+        if self._trainer is None or self._trainer.world_size <= 1:
             return local
         counts = self.all_gather(torch.tensor(local.shape[1], device=self.device)).reshape(-1).cpu()
         padded = torch.full((2, int(counts.max())), -1, dtype=torch.long, device=self.device)
