@@ -160,3 +160,37 @@ def test_bad_augmentation_settings_are_refused_with_the_reason():
         augment_ground(torch.rand(2, 3, 8, 6), "quarter")
     with pytest.raises(ValueError, match=r"rotation must be one of none, quarter, any, got True"):
         TerrainClassifier(2, backbone="resnet18", rotation=True)
+
+
+def test_random_quarter_turns_turn_each_image_exactly_and_a_vae_trains_on_them_only():
+    """Each image comes out as one of its four exact quarter turns, all four drawn over a batch; a batch that is
+    not square is refused by name. The visual VAE with image_turns reads turned images in training only: in eval
+    mode (validation, encoding) its loss is the one without turns."""
+    from terrain.models import AudioVisualVAE
+    from terrain.models.components import random_quarter_turns
+
+    torch.manual_seed(0)
+    images = torch.rand(64, 3, 8, 8)
+    turned = random_quarter_turns(images)
+    ks = [next(k for k in range(4) if torch.equal(t, torch.rot90(x, k, (1, 2)))) for x, t in zip(images, turned)]
+    assert set(ks) == {0, 1, 2, 3}
+    with pytest.raises(ValueError, match=r"quarter turns need a batch of square images \(N, C, H, H\), got shape "
+                                         r"\(2, 3, 8, 6\)"):
+        random_quarter_turns(torch.rand(2, 3, 8, 6))
+
+    net = {"visual": {"image_size": 16, "channels": [4, 8]}}
+    batch = {"mfcc": torch.rand(8, 26), "image": torch.rand(8, 3, 16, 16)}
+    plain, turning = AudioVisualVAE(**net), AudioVisualVAE(**net, image_turns=True)
+    turning.load_state_dict(plain.state_dict())
+    for model in (plain, turning):
+        model.eval()
+    torch.manual_seed(1)  # the reparameterisation draws too: the same draws for both
+    a = plain.losses(batch)["visual_recon"]
+    torch.manual_seed(1)
+    assert torch.equal(turning.losses(batch)["visual_recon"], a)
+    turning.train()
+    plain.train()
+    torch.manual_seed(1)
+    a = plain.losses(batch)["visual_recon"]
+    torch.manual_seed(1)
+    assert not torch.equal(turning.losses(batch)["visual_recon"], a)

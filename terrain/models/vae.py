@@ -11,7 +11,8 @@ from typing import Sequence
 
 import torch
 
-from terrain.models.components import ConvDecoder, ConvEncoder, GaussianVAE, MLPDecoder, MLPEncoder
+from terrain.models.components import (ConvDecoder, ConvEncoder, GaussianVAE, MLPDecoder, MLPEncoder,
+                                       random_quarter_turns)
 from terrain.models.losses import elbo_loss
 from terrain.models.representation import MODALITY_KEYS, OptimizerFactory, RepresentationModule
 
@@ -25,12 +26,15 @@ def visual_vae_net(image_size: int = 128, channels: Sequence[int] = (16, 32, 64,
 
 
 class VAEModule(RepresentationModule):
-    """Negative ELBO summed over modalities; logs ``{stage}/loss`` and ``{stage}/{modality}_recon|kl``."""
+    """Negative ELBO summed over modalities; logs ``{stage}/loss`` and ``{stage}/{modality}_recon|kl``.
+
+    ``image_turns`` (not in the paper): the visual VAE trains on each image turned by a random number of quarters
+    (terrain.models.components.random_quarter_turns); validation and encoding see the frames as they are."""
 
     def __init__(self, nets: dict[str, GaussianVAE], optimizer: OptimizerFactory | None = None, beta: float = 1.0,
-                 kl_warmup_epochs: int = 0):
+                 kl_warmup_epochs: int = 0, image_turns: bool = False):
         super().__init__(nets, optimizer)
-        self.beta, self.kl_warmup_epochs = beta, kl_warmup_epochs
+        self.beta, self.kl_warmup_epochs, self.image_turns = beta, kl_warmup_epochs, image_turns
 
     def _beta(self) -> float:
         # KL warm-up keeps the encoder from collapsing onto the prior before the decoder is useful
@@ -43,6 +47,8 @@ class VAEModule(RepresentationModule):
         total = 0.0
         for modality, net in self.nets.items():
             x = batch[MODALITY_KEYS[modality]]
+            if modality == "visual" and self.image_turns and self.training:
+                x = random_quarter_turns(x)
             recon, mu, logvar = net(x)
             elbo = elbo_loss(x, recon, mu, logvar, self._beta())
             terms[f"{modality}_recon"], terms[f"{modality}_kl"] = elbo["recon"], elbo["kl"]
@@ -84,7 +90,7 @@ class AudioVisualVAE(VAEModule):
     """The audio and the visual VAE of the paper, trained in one fit."""
 
     def __init__(self, audio: dict | None = None, visual: dict | None = None, optimizer: OptimizerFactory | None = None,
-                 beta: float = 1.0, kl_warmup_epochs: int = 0):
+                 beta: float = 1.0, kl_warmup_epochs: int = 0, image_turns: bool = False):
         super().__init__({"audio": audio_vae_net(**(audio or {})), "visual": visual_vae_net(**(visual or {}))},
-                         optimizer, beta, kl_warmup_epochs)
+                         optimizer, beta, kl_warmup_epochs, image_turns)
         self.save_hyperparameters(ignore=["optimizer"])

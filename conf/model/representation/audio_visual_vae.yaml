@@ -12,6 +12,7 @@ visual:
   latent_dim: 16
 beta: 1.0
 kl_warmup_epochs: 3
+image_turns: false  # (not in the paper) train the visual VAE on frames turned by random quarters
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -1,4 +1,5 @@
-"""Training-time augmentation of ground images for the camera-only classifier (a pure function of a batch)."""
+"""Training-time augmentation of ground images (pure functions of a batch): the camera-only classifier's, and the
+quarter turns a visual VAE may be trained on."""
 
 from __future__ import annotations
 
@@ -91,3 +92,21 @@ def rotate(images: torch.Tensor, radians: torch.Tensor, mode: str = "bicubic") -
     theta = torch.stack([torch.stack([cos, -sin, zero], 1), torch.stack([sin, cos, zero], 1)], 1)
     grid = F.affine_grid(theta.to(images.dtype), list(images.shape), align_corners=False)
     return F.grid_sample(images, grid, mode=mode, padding_mode="reflection", align_corners=False)
+
+
+def random_quarter_turns(images: torch.Tensor) -> torch.Tensor:
+    """Each image of a batch (N, C, H, W) turned by 0, 1, 2 or 3 quarters, drawn uniformly (exact, no
+    resampling; square images only), from torch's global generator.
+
+    For a visual VAE (``image_turns``): the frames of a floor seen at another heading then lie in what it was
+    trained on, so its code of a frame turned by a quarter is not that of an image it never saw.
+    """
+    if images.ndim != 4 or images.shape[-1] != images.shape[-2]:
+        raise ValueError(f"quarter turns need a batch of square images (N, C, H, H), got shape {tuple(images.shape)}")
+    turns = torch.randint(0, 4, (len(images),))
+    out = images.clone()
+    for k in range(1, 4):
+        chosen = turns == k
+        if chosen.any():
+            out[chosen] = torch.rot90(images[chosen], k, (2, 3))
+    return out
