@@ -245,7 +245,8 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
         trainer.test(classifier, datamodule=dm, verbose=False)
         timings["test_s"] = time.perf_counter() - t
         peak_mib["test"] = peak_rss_mib()
-        metrics["test"] = {**classifier.test_scores, "frames_per_s": dm.n_frames("test") / timings["test_s"]}
+        tested = len(classifier.test_predictions["index"])  # the split's, unless the loop was cut short
+        metrics["test"] = {**classifier.test_scores, "frames_per_s": tested / timings["test_s"]}
         if trainer.is_global_zero:
             write_test_predictions(out / "test_predictions.csv", dm, classifier.test_predictions)
         tb = next((lg for lg in trainer.loggers if isinstance(lg, L.pytorch.loggers.TensorBoardLogger)), None)
@@ -262,16 +263,21 @@ def run_stages(cfg: DictConfig, out: Path, record: dict) -> float:
 def write_test_predictions(path: Path, dm, predictions: dict[str, np.ndarray]) -> None:
     """``frame,label,predicted,recording`` for each test frame the test loop named (the true class, the class the
     camera-only classifier named), in frame order, atomically: which frames Table III's scores count wrong. A
-    frame named twice, or an index outside the split, is refused (the rows would not be the split's frames);
-    fewer frames than the split has (``limit_test_batches``) are written with a warning."""
+    frame named twice, an index outside the split, or a gap (one DDP rank's share) is refused: the rows would
+    not be the split's frames. A test loop cut short (``limit_test_batches``) names the first frames only; they
+    are written, with a warning."""
     truth, n = dm.labels("test"), dm.n_frames("test")
     index = np.asarray(predictions["index"])
     if len(index) and (index.min() < 0 or index.max() >= n):
-        raise RuntimeError(f"the test loop named frame {int(index.max() if index.max() >= n else index.min())}, "
+        raise RuntimeError(f"the test loop named test frame {int(index.max() if index.max() >= n else index.min())}, "
                            f"outside the test split's {n} frames")
     repeated = index[1:][np.diff(index) <= 0]
     if len(repeated):
         raise RuntimeError(f"the test loop named test frame {int(repeated[0])} twice or out of frame order")
+    if not np.array_equal(index, np.arange(len(index))):
+        missing = int(np.setdiff1d(np.arange(index.max()), index)[0])
+        raise RuntimeError(f"the test loop named {len(index)} of the test split's {n} frames, not the first "
+                           f"{len(index)}: test frame {missing} is missing")
     if len(index) < n:
         log.warning("test_predictions.csv holds %d of the test split's %d frames: the test loop was cut short "
                     "(limit_test_batches?)", len(index), n)

@@ -162,11 +162,13 @@ def test_bad_augmentation_settings_are_refused_with_the_reason():
         TerrainClassifier(2, backbone="resnet18", rotation=True)
 
 
-def test_random_quarter_turns_turn_each_image_exactly_and_a_vae_trains_on_them_only():
+def test_random_quarter_turns_turn_each_image_exactly_and_a_vae_trains_on_them_only(monkeypatch):
     """Each image comes out as one of its four exact quarter turns, all four drawn over a batch; a batch that is
-    not square is refused by name. The visual VAE with image_turns reads turned images in training only: in eval
-    mode (validation, encoding) its loss is the one without turns."""
-    from terrain.models import AudioVisualVAE
+    not square is refused by name. The visual VAE with image_turns reads turned images in training only (in eval
+    mode, validation and encoding, it reads them as they are), and draws the turns from a generator of its own:
+    the global stream, which the audio VAE's noise and the batch order draw from, is as without the option."""
+    import terrain.models.vae as vae
+    from terrain.models import AudioVisualVAE, VisualVAE
     from terrain.models.components import random_quarter_turns
 
     torch.manual_seed(0)
@@ -178,19 +180,28 @@ def test_random_quarter_turns_turn_each_image_exactly_and_a_vae_trains_on_them_o
                                          r"\(2, 3, 8, 6\)"):
         random_quarter_turns(torch.rand(2, 3, 8, 6))
 
+    calls = []
+
+    def spy(x, generator):  # one quarter turn, recorded
+        calls.append(generator)
+        return torch.rot90(x, 1, (2, 3))
+
+    monkeypatch.setattr(vae, "random_quarter_turns", spy)
     net = {"visual": {"image_size": 16, "channels": [4, 8]}}
     batch = {"mfcc": torch.rand(8, 26), "image": torch.rand(8, 3, 16, 16)}
     plain, turning = AudioVisualVAE(**net), AudioVisualVAE(**net, image_turns=True)
     turning.load_state_dict(plain.state_dict())
-    for model in (plain, turning):
-        model.eval()
-    torch.manual_seed(1)  # the reparameterisation draws too: the same draws for both
-    a = plain.losses(batch)["visual_recon"]
-    torch.manual_seed(1)
-    assert torch.equal(turning.losses(batch)["visual_recon"], a)
-    turning.train()
-    plain.train()
-    torch.manual_seed(1)
-    a = plain.losses(batch)["visual_recon"]
-    torch.manual_seed(1)
-    assert not torch.equal(turning.losses(batch)["visual_recon"], a)
+
+    def loss(model, data, mode):
+        model.train(mode == "train")
+        torch.manual_seed(1)  # the reparameterisation draws: the same draws for both
+        out = model.losses(data)["visual_recon"]
+        return out, torch.rand(1)  # and where the global stream stands afterwards
+
+    assert torch.equal(loss(turning, batch, "eval")[0], loss(plain, batch, "eval")[0]) and not calls
+    on_turned = loss(plain, {**batch, "image": torch.rot90(batch["image"], 1, (2, 3))}, "train")
+    assert all(torch.equal(a, b) for a, b in zip(loss(turning, batch, "train"), on_turned))
+    assert len(calls) == 1 and isinstance(calls[0], torch.Generator)
+    monkeypatch.undo()  # the real turns: the global stream stands where it does without them
+    assert torch.equal(loss(turning, batch, "train")[1], loss(plain, batch, "train")[1])
+    assert VisualVAE(image_size=16, channels=[4, 8], image_turns=True).image_turns  # the visual-only VAE takes it

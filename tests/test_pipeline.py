@@ -199,10 +199,11 @@ def test_unknown_recorded_scene_is_reported(tmp_path):
         train(cfg)
 
 
-def test_test_predictions_refuse_a_frame_named_twice_or_outside_the_split(tmp_path, caplog):
-    """test_predictions.csv's rows must be the split's frames, each once (a DDP gather that repeated a rank's
-    share, or a sampler that pads with repeats, would count frames twice): refused by name, nothing written. A
-    test loop cut short (limit_test_batches) writes the frames it named, with a warning."""
+def test_test_predictions_refuse_frames_twice_out_of_order_outside_or_with_a_gap(tmp_path, caplog):
+    """test_predictions.csv's rows must be the split's frames, each once: a frame twice (a sampler that pads with
+    repeats), out of order, outside the split, or a gap (a gather that kept one DDP rank's share) is refused by
+    name, and nothing is written. A test loop cut short (limit_test_batches) names the first frames: written,
+    with a warning."""
     from types import SimpleNamespace
 
     from terrain.train import write_test_predictions
@@ -211,8 +212,10 @@ def test_test_predictions_refuse_a_frame_named_twice_or_outside_the_split(tmp_pa
                          splits={"test": SimpleNamespace(recordings=["d"], recording_ids=np.zeros(3, int))})
     for index, message in (([0, 1, 1], "named test frame 1 twice or out of frame order"),
                            ([1, 0, 2], "named test frame 0 twice or out of frame order"),
-                           ([0, 3], "named frame 3, outside the test split's 3 frames"),
-                           ([-1, 0], "named frame -1, outside the test split's 3 frames")):
+                           ([0, 3], "named test frame 3, outside the test split's 3 frames"),
+                           ([-1, 0], "named test frame -1, outside the test split's 3 frames"),
+                           ([0, 2], "named 2 of the test split's 3 frames, not the first 2: test frame 1 is "
+                                    "missing")):
         with pytest.raises(RuntimeError, match=message):
             write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array(index), "class": np.zeros(len(index), int)})
     assert not list(tmp_path.iterdir())
@@ -221,9 +224,9 @@ def test_test_predictions_refuse_a_frame_named_twice_or_outside_the_split(tmp_pa
                                             {"frame": "1", "label": "B", "predicted": "B", "recording": "d"},
                                             {"frame": "2", "label": "A", "predicted": "A", "recording": "d"}]
     with caplog.at_level("WARNING"):
-        write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array([0, 2]), "class": np.array([1, 0])})
+        write_test_predictions(tmp_path / "t.csv", dm, {"index": np.array([0, 1]), "class": np.array([1, 0])})
     assert "holds 2 of the test split's 3 frames" in caplog.text
-    assert [r["frame"] for r in read_csv(tmp_path / "t.csv")] == ["0", "2"]
+    assert [r["frame"] for r in read_csv(tmp_path / "t.csv")] == ["0", "1"]
 
 
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")  # the epoch-end hook runs without a Trainer here

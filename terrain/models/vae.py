@@ -29,12 +29,21 @@ class VAEModule(RepresentationModule):
     """Negative ELBO summed over modalities; logs ``{stage}/loss`` and ``{stage}/{modality}_recon|kl``.
 
     ``image_turns`` (not in the paper): the visual VAE trains on each image turned by a random number of quarters
-    (terrain.models.components.random_quarter_turns); validation and encoding see the frames as they are."""
+    (terrain.models.components.random_quarter_turns); validation and encoding see the frames as they are. The
+    turns are drawn from a generator of their own (seeded from torch's initial seed, which Lightning's seeding
+    sets), so that the option changes the visual inputs only: the audio VAE, the batch order and every other
+    draw are as without it."""
 
     def __init__(self, nets: dict[str, GaussianVAE], optimizer: OptimizerFactory | None = None, beta: float = 1.0,
                  kl_warmup_epochs: int = 0, image_turns: bool = False):
         super().__init__(nets, optimizer)
         self.beta, self.kl_warmup_epochs, self.image_turns = beta, kl_warmup_epochs, image_turns
+        self._turn_generator: torch.Generator | None = None
+
+    def _turned(self, images: torch.Tensor) -> torch.Tensor:
+        if self._turn_generator is None:
+            self._turn_generator = torch.Generator().manual_seed(torch.initial_seed())
+        return random_quarter_turns(images, self._turn_generator)
 
     def _beta(self) -> float:
         # KL warm-up keeps the encoder from collapsing onto the prior before the decoder is useful
@@ -48,7 +57,7 @@ class VAEModule(RepresentationModule):
         for modality, net in self.nets.items():
             x = batch[MODALITY_KEYS[modality]]
             if modality == "visual" and self.image_turns and self.training:
-                x = random_quarter_turns(x)
+                x = self._turned(x)
             recon, mu, logvar = net(x)
             elbo = elbo_loss(x, recon, mu, logvar, self._beta())
             terms[f"{modality}_recon"], terms[f"{modality}_kl"] = elbo["recon"], elbo["kl"]
@@ -80,9 +89,10 @@ class VisualVAE(VAEModule):
     """Convolutional VAE over standardised RGB crops."""
 
     def __init__(self, image_size: int = 128, channels: Sequence[int] = (16, 32, 64, 128), latent_dim: int = 16,
-                 optimizer: OptimizerFactory | None = None, beta: float = 1.0, kl_warmup_epochs: int = 0):
+                 optimizer: OptimizerFactory | None = None, beta: float = 1.0, kl_warmup_epochs: int = 0,
+                 image_turns: bool = False):
         super().__init__({"visual": visual_vae_net(image_size, channels, latent_dim)}, optimizer, beta,
-                         kl_warmup_epochs)
+                         kl_warmup_epochs, image_turns)
         self.save_hyperparameters(ignore=["optimizer"])
 
 

@@ -1,5 +1,5 @@
-"""Training-time augmentation of ground images (pure functions of a batch): the camera-only classifier's, and the
-quarter turns a visual VAE may be trained on."""
+"""Training-time augmentation of ground images (functions of a batch and a random generator): the camera-only
+classifier's, and the quarter turns a visual VAE may be trained on."""
 
 from __future__ import annotations
 
@@ -94,16 +94,16 @@ def rotate(images: torch.Tensor, radians: torch.Tensor, mode: str = "bicubic") -
     return F.grid_sample(images, grid, mode=mode, padding_mode="reflection", align_corners=False)
 
 
-def random_quarter_turns(images: torch.Tensor) -> torch.Tensor:
+def random_quarter_turns(images: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
     """Each image of a batch (N, C, H, W) turned by 0, 1, 2 or 3 quarters, drawn uniformly (exact, no
-    resampling; square images only), from torch's global generator.
+    resampling; square images only), from ``generator`` (torch's global one if None).
 
     For a visual VAE (``image_turns``): the frames of a floor seen at another heading then lie in what it was
     trained on, so its code of a frame turned by a quarter is not that of an image it never saw.
     """
     if images.ndim != 4 or images.shape[-1] != images.shape[-2]:
         raise ValueError(f"quarter turns need a batch of square images (N, C, H, H), got shape {tuple(images.shape)}")
-    turns = torch.randint(0, 4, (len(images),))
+    turns = torch.randint(0, 4, (len(images),), generator=generator)
     out = images.clone()
     for k in range(1, 4):
         chosen = turns == k
