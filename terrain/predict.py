@@ -7,8 +7,6 @@ classified by Lightning's predict loop (``TerrainClassifier.predict_step``), and
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from pathlib import Path
 from typing import Iterator
@@ -25,7 +23,7 @@ from terrain.checks import is_int
 from terrain.datamodules.preprocessing import ImagePreprocessing
 from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, estimate_frame_count,
                                        iter_frames, read_scene_info, video_source)
-from terrain.io import atomic_path
+from terrain.io import atomic_write_csv
 from terrain.log import RankedLogger
 from terrain.models import TerrainClassifier
 
@@ -128,13 +126,9 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
     seconds = time.perf_counter() - start
     probs = torch.cat([b["probs"] for b in batches]).float().numpy()
     names = model.cluster_names
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["frame", "label", "cluster", "confidence"])
-    for i, k in enumerate(np.argmax(probs, axis=1)):
-        w.writerow([i, names[k], int(k), f"{probs[i, k]:.4f}"])
-    with atomic_path(output) as tmp:
-        tmp.write_text(buf.getvalue())
+    atomic_write_csv(output, [["frame", "label", "cluster", "confidence"],
+                              *([i, names[k], int(k), f"{probs[i, k]:.4f}"]
+                                for i, k in enumerate(np.argmax(probs, axis=1)))])
     summary = {"frames": len(probs), "seconds": seconds, "frames_per_s": len(probs) / seconds, "output": str(output)}
     log.info("labelled %d frames in %.2f s (%.1f frames/s) -> %s", len(probs), seconds, summary["frames_per_s"], output)
     return summary

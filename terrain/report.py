@@ -29,7 +29,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from terrain.io import atomic_path, atomic_write_text
+from terrain.io import atomic_path, atomic_write_csv, atomic_write_text
 from terrain.runs import RUN_FILE, read_run
 
 SCENE_ORDER = ["SH", "NSH", "WH", "GHC", "Garden", "Playground", "Parking"]
@@ -281,9 +281,7 @@ def main(argv: list[str] | None = None) -> None:
     text, tables = render([r for _, r in runs], failed, out / "nmi.png")
     atomic_write_text(out / "report.md", text)
     for name, table in tables.items():
-        buf = io.StringIO()
-        csv.writer(buf).writerows(table)
-        atomic_write_text(out / f"{name}.csv", buf.getvalue())
+        atomic_write_csv(out / f"{name}.csv", table)
     atomic_write_text(out / "runs.csv", _runs_csv(runs))
     print(text)
 

@@ -11,8 +11,6 @@ tensorboard/.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 import time
 import zlib
@@ -31,7 +29,7 @@ from terrain.callbacks import PseudoLabelCallback, PseudoLabels
 from terrain.callbacks.checkpoint import EpochCheckpoint
 from terrain.callbacks.figures import confusion_figure
 from terrain.checks import is_int
-from terrain.io import atomic_write_json, atomic_write_text
+from terrain.io import atomic_write_csv, atomic_write_json
 from terrain.log import RankedLogger
 from terrain.runs import RUN_FILE, config_differences, peak_rss_mib, read_run, write_run
 
@@ -282,12 +280,9 @@ def write_test_predictions(path: Path, dm, predictions: dict[str, np.ndarray]) -
         log.warning("test_predictions.csv holds %d of the test split's %d frames: the test loop was cut short "
                     "(limit_test_batches?)", len(index), n)
     test = dm.splits["test"]
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["frame", "label", "predicted", "recording"])
-    for i, c in zip(index, predictions["class"]):
-        w.writerow([int(i), dm.classes[truth[i]], dm.classes[c], test.recordings[test.recording_ids[i]]])
-    atomic_write_text(path, buf.getvalue())
+    atomic_write_csv(path, [["frame", "label", "predicted", "recording"],
+                            *([int(i), dm.classes[truth[i]], dm.classes[c], test.recordings[test.recording_ids[i]]]
+                              for i, c in zip(index, predictions["class"]))])
 
 
 def finish(cfg: DictConfig, out: Path, metrics: dict, timings: dict, wall: float, record: dict) -> float:

@@ -7,8 +7,6 @@ into the DataModule for the classifier stage. The callback never changes the Dat
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import time
 from dataclasses import dataclass, field
@@ -27,7 +25,7 @@ from threadpoolctl import threadpool_limits
 from terrain.callbacks.figures import timeline_figure
 from terrain.clustering import HungarianMap, merge_errors, nmi, sequence_ceiling_nmi, true_run_merge_nmi
 from terrain.inference import map_batches
-from terrain.io import atomic_path
+from terrain.io import atomic_path, atomic_write_csv
 from terrain.log import RankedLogger
 from terrain.models.components import IMAGE_STATS_KEY, image_statistics
 
@@ -305,15 +303,12 @@ class PseudoLabelCallback(L.Callback):
         if self.output_dir is None:
             return
         truth = dm.labels("train")
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(["frame", "pseudo_label", "audio_label", "label", "recording"])
         train = dm.splits["train"]
-        for i, k in enumerate(result.labels):
-            w.writerow([i, int(k), "" if result.audio_labels is None else int(result.audio_labels[i]),
-                        "" if truth is None else dm.classes[truth[i]], train.recordings[train.recording_ids[i]]])
-        with atomic_path(self.output_dir / "pseudo_labels.csv") as tmp:
-            tmp.write_text(buf.getvalue())
+        atomic_write_csv(self.output_dir / "pseudo_labels.csv", [
+            ["frame", "pseudo_label", "audio_label", "label", "recording"],
+            *([i, int(k), "" if result.audio_labels is None else int(result.audio_labels[i]),
+               "" if truth is None else dm.classes[truth[i]], train.recordings[train.recording_ids[i]]]
+              for i, k in enumerate(result.labels))])
 
     def _log_tensorboard(self, trainer: L.Trainer, dm, result: PseudoLabels) -> None:
         logger = trainer.logger
