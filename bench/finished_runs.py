@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -46,15 +47,19 @@ class FinishedRun:
         seed_part = f" {scene_seed}" if re.fullmatch(r"seed\d+", scene_seed) else ""
         return f"{self.datamodule.scene.name}{seed_part} s{int(self.cfg.seed)}"
 
+    @cached_property
+    def representation(self) -> AudioVisualVAE:
+        """The run's AudioVisualVAE, read once."""
+        return AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
+
     def train_features(self) -> dict[str, np.ndarray]:
         """The train split encoded by the run's AudioVisualVAE (and the frames' image statistics)."""
-        model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
-        return encode_split(model, self.datamodule, "train")
+        return encode_split(self.representation, self.datamodule, "train")
 
     def turned_visual(self) -> np.ndarray:
         """(n_frames, latent) z_visual of every train frame as the mean of the visual encoder's posterior means
         over the crop and its three quarter turns: the same for a frame and for that frame turned by a quarter."""
-        model = AudioVisualVAE.load_from_checkpoint(self.checkpoint, weights_only=True)
+        model = self.representation
         return turned_mean(model.nets["visual"].encode, self.datamodule.frames_dataloader("train"), model)
 
 
