@@ -2,7 +2,10 @@
 
 Camera only, as on the robot: every frame is prepared as in training (the checkpoint's ImagePreprocessing),
 classified by Lightning's predict loop (``TerrainClassifier.predict_step``), and written as
-``frame,label,cluster,confidence`` to ``output`` (atomically). Reports frames per second, decoding included.
+``frame,time_s,label,cluster,confidence`` to ``output`` (atomically). ``time_s`` is the frame's time from the
+video's start, index / fps, the time training pairs a frame with its audio by (scene.yaml's fps for a split
+directory, else the container's); it is empty for a frames folder outside a scene. Reports frames per second,
+decoding included.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from tqdm.auto import tqdm
 
 from terrain.checks import is_int
 from terrain.datamodules.preprocessing import ImagePreprocessing
-from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, estimate_frame_count,
-                                       iter_frames, read_scene_info, video_source)
+from terrain.datamodules.scene import (IMAGE_SUFFIXES, VIDEO_NAMES, SceneFormatError, container_frame_rate,
+                                       estimate_frame_count, iter_frames, read_scene_info, video_source)
 from terrain.io import atomic_write_csv
 from terrain.log import RankedLogger
 from terrain.models import TerrainClassifier
@@ -126,10 +129,14 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
     seconds = time.perf_counter() - start
     probs = torch.cat([b["probs"] for b in batches]).float().numpy()
     names = model.cluster_names
-    atomic_write_csv(output, [["frame", "label", "cluster", "confidence"],
-                              *([i, names[k], int(k), f"{probs[i, k]:.4f}"]
+    rate = fps or container_frame_rate(source)  # iter_frames checked the frames' stamps against index / rate
+    if rate is None:
+        log.warning("%s: no frame rate (a frames folder outside a scene): time_s is left empty", source)
+    atomic_write_csv(output, [["frame", "time_s", "label", "cluster", "confidence"],
+                              *([i, "" if rate is None else f"{i / rate:.6f}", names[k], int(k), f"{probs[i, k]:.4f}"]
                                 for i, k in enumerate(np.argmax(probs, axis=1)))])
-    summary = {"frames": len(probs), "seconds": seconds, "frames_per_s": len(probs) / seconds, "output": str(output)}
+    summary = {"frames": len(probs), "seconds": seconds, "frames_per_s": len(probs) / seconds, "output": str(output),
+               "fps": rate}
     log.info("labelled %d frames in %.2f s (%.1f frames/s) -> %s", len(probs), seconds, summary["frames_per_s"], output)
     return summary
 

@@ -4,9 +4,11 @@ prepares frames as training did, bad checkpoints are refused, recorded scenes ru
 from __future__ import annotations
 
 import json
+import logging
 import re
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -85,10 +87,11 @@ def test_ours_end_to_end_writes_metrics(ours_run):
 
 
 @pytest.mark.slow
-def test_predict_is_the_test_loop_on_a_video(ours_run, data_dir, tiny_scene, tmp_path):
+def test_predict_is_the_test_loop_on_a_video(ours_run, data_dir, tiny_scene, tmp_path, caplog):
     """predict decodes the video itself; its labels are the test loop's (same preprocessing, same class map), its
     confidences the softmax maximum computed directly on the DataModule's frames."""
     from terrain.datamodules import TerrainDataModule
+    from terrain.datamodules.scene import iter_frames
     from terrain.predict import load_classifier, predict
 
     run, _ = ours_run
@@ -113,9 +116,24 @@ def test_predict_is_the_test_loop_on_a_video(ours_run, data_dir, tiny_scene, tmp
     with torch.no_grad():
         probs = torch.softmax(model(next(iter(dm.frames_dataloader("test")))["image"][:20]), dim=1)
     np.testing.assert_allclose([float(r["confidence"]) for r in rows[:20]], probs.max(1).values.numpy(), atol=2e-4)
-    # a split directory works too, and gives the same labels
+    # each frame's time is index / fps, the time its audio is taken at in training (the container's 30 fps here)
+    assert summary["fps"] == 30 and [r["time_s"] for r in rows[:3]] == ["0.000000", "0.033333", "0.066667"]
+    assert float(rows[-1]["time_s"]) == pytest.approx(149 / 30, abs=1e-6)
+    # a split directory works too (scene.yaml's fps), and gives the same labels and times
     predict(ckpt, tiny_scene / "test", tmp_path / "pred2.csv", progress=False)
-    assert [r["label"] for r in read_csv(tmp_path / "pred2.csv")] == labels
+    rows2 = read_csv(tmp_path / "pred2.csv")
+    assert [r["label"] for r in rows2] == labels and [r["time_s"] for r in rows2] == [r["time_s"] for r in rows]
+    # a bare frames folder has no rate: the times stay empty, with a warning that says so
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i, frame in zip(range(3), iter_frames(tiny_scene / "test" / "video.mp4", bgr=True)):
+        cv2.imwrite(str(frames / f"{i:06d}.png"), frame)
+    with caplog.at_level(logging.WARNING):
+        summary = predict(ckpt, frames, tmp_path / "pred3.csv", progress=False)
+    rows3 = read_csv(tmp_path / "pred3.csv")
+    assert summary["fps"] is None and [r["time_s"] for r in rows3] == ["", "", ""]
+    assert [r["label"] for r in rows3] == labels[:3]
+    assert re.search(r"frames: no frame rate \(a frames folder outside a scene\): time_s is left empty", caplog.text)
 
 
 @pytest.mark.slow

@@ -185,6 +185,18 @@ def estimate_frame_count(source: Path) -> int | None:
     return n if n > 0 else None
 
 
+def container_frame_rate(source: Path) -> float | None:
+    """The frame rate a video's container states (None for a frames folder or a container without one)."""
+    if source.is_dir():
+        return None
+    cap = cv2.VideoCapture(str(source))
+    try:
+        rate = cap.get(cv2.CAP_PROP_FPS)
+    finally:
+        cap.release()
+    return rate if math.isfinite(rate) and rate > 0 else None
+
+
 def iter_frames(source: Path, fps: float | None = None, bgr: bool = False) -> Iterator[np.ndarray]:
     """Yield RGB uint8 frames (H, W, 3) from a video file or a frames/ folder, in time order.
 
