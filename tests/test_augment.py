@@ -205,3 +205,31 @@ def test_random_quarter_turns_turn_each_image_exactly_and_a_vae_trains_on_them_o
     monkeypatch.undo()  # the real turns: the global stream stands where it does without them
     assert torch.equal(loss(turning, batch, "train")[1], loss(plain, batch, "train")[1])
     assert VisualVAE(image_size=16, channels=[4, 8], image_turns=True).image_turns  # the visual-only VAE takes it
+
+
+def test_image_turns_resume_where_the_checkpoint_left_them(tmp_path):
+    """A fit resumed from a checkpoint draws the turns an uninterrupted fit draws next: the generator's state is
+    saved with the checkpoint and read back by the safe load (weights_only). Without it the resumed fit would be
+    re-seeded and repeat the first epochs' turns."""
+    from terrain.models import AudioVisualVAE
+
+    net = {"visual": {"image_size": 16, "channels": [4, 8]}}
+    images = torch.rand(32, 3, 16, 16)
+    torch.manual_seed(3)
+    first = AudioVisualVAE(**net, image_turns=True)
+    first._turned(images)  # the epochs before the checkpoint
+    ckpt = {}
+    first.on_save_checkpoint(ckpt)
+    torch.save(ckpt, tmp_path / "last.ckpt")
+    uninterrupted = [first._turned(images) for _ in range(2)]
+
+    torch.manual_seed(3)  # a resumed process seeds as the first one did
+    resumed = AudioVisualVAE(**net, image_turns=True)
+    resumed.on_load_checkpoint(torch.load(tmp_path / "last.ckpt", weights_only=True))
+    assert all(torch.equal(a, b) for a, b in zip(uninterrupted, [resumed._turned(images) for _ in range(2)]))
+    torch.manual_seed(3)
+    reseeded = AudioVisualVAE(**net, image_turns=True)  # what a resume did before: the first turns again
+    assert not torch.equal(reseeded._turned(images), uninterrupted[0])
+    plain = {}
+    AudioVisualVAE(**net).on_save_checkpoint(plain)
+    assert plain == {}  # nothing is added without the option

@@ -40,10 +40,24 @@ class VAEModule(RepresentationModule):
         self.beta, self.kl_warmup_epochs, self.image_turns = beta, kl_warmup_epochs, image_turns
         self._turn_generator: torch.Generator | None = None
 
-    def _turned(self, images: torch.Tensor) -> torch.Tensor:
+    def _generator(self) -> torch.Generator:
         if self._turn_generator is None:
             self._turn_generator = torch.Generator().manual_seed(torch.initial_seed())
-        return random_quarter_turns(images, self._turn_generator)
+        return self._turn_generator
+
+    def _turned(self, images: torch.Tensor) -> torch.Tensor:
+        return random_quarter_turns(images, self._generator())
+
+    # the turns' generator travels with the checkpoint, so that a resumed fit draws the turns an uninterrupted
+    # one would (re-seeded, it would repeat the first epochs' turns)
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        if self.image_turns:
+            checkpoint["image_turns_generator"] = self._generator().get_state()
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        state = checkpoint.get("image_turns_generator")
+        if self.image_turns and state is not None:
+            self._generator().set_state(state)
 
     def _beta(self) -> float:
         # KL warm-up keeps the encoder from collapsing onto the prior before the decoder is useful
