@@ -21,8 +21,6 @@ experiment, scene and seed found twice is an error, since it would count twice i
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import statistics
 import sys
@@ -282,7 +280,7 @@ def main(argv: list[str] | None = None) -> None:
     atomic_write_text(out / "report.md", text)
     for name, table in tables.items():
         atomic_write_csv(out / f"{name}.csv", table)
-    atomic_write_text(out / "runs.csv", _runs_csv(runs))
+    atomic_write_csv(out / "runs.csv", _runs_rows(runs))
     print(text)
 
 
@@ -290,21 +288,19 @@ def _num(value: float | None) -> str:
     return "" if value is None else f"{value:.2f}"
 
 
-def _runs_csv(runs: list[tuple[Path, dict]]) -> str:
-    """One row per run: what it was, its NMI and each same-latent baseline's, its test scores, where it lies."""
+def _runs_rows(runs: list[tuple[Path, dict]]) -> list[list]:
+    """One row per run (the header first): what it was, its NMI and each same-latent baseline's, its test scores,
+    where it lies."""
     baselines = sorted({k[4:] for _, r in runs for k in r["cluster"] if k.startswith("nmi_")})
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["experiment", "scene", "seed", "nmi", "n_sequences", *(f"nmi_{b}" for b in baselines),
-                "test_accuracy", "test_macro_f1", "test_accuracy_majority_map", "run"])
+    rows = [["experiment", "scene", "seed", "nmi", "n_sequences", *(f"nmi_{b}" for b in baselines),
+             "test_accuracy", "test_macro_f1", "test_accuracy_majority_map", "run"]]
     for run, r in sorted(runs, key=lambda x: (x[1]["experiment"], x[1]["scene"], x[1]["seed"])):
         c, t = r["cluster"], r.get("test", {})
-        w.writerow([r["experiment"], r["scene"], r["seed"], _num(c.get("nmi")),
-                    "" if c.get("n_sequences") is None else int(c["n_sequences"]),
-                    *(_num(c.get(f"nmi_{b}")) for b in baselines), _num(t.get("accuracy")), _num(t.get("macro_f1")),
-                    _num(t.get("accuracy_majority_map")), run])
-    return buf.getvalue()
-
+        rows.append([r["experiment"], r["scene"], r["seed"], _num(c.get("nmi")),
+                     "" if c.get("n_sequences") is None else int(c["n_sequences"]),
+                     *(_num(c.get(f"nmi_{b}")) for b in baselines), _num(t.get("accuracy")),
+                     _num(t.get("macro_f1")), _num(t.get("accuracy_majority_map")), run])
+    return rows
 
 if __name__ == "__main__":
     main()
