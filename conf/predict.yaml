@@ -19,7 +19,7 @@ hydra:
     template: |-
       terrain.predict: label every frame of a video, a frames folder or a scene split directory with a
       classifier trained by terrain.train (camera only). Writes frame,time_s,label,cluster,confidence as CSV
-      (time_s = frame / fps: scene.yaml's for a split directory, else the video's).
+      (time_s = frame / fps: scene.yaml's inside a scene, else the video's; empty for a bare frames folder).
 
       python -m terrain.predict ckpt_path=<run>/checkpoints/classifier.ckpt input=<video | frames/ | split dir> [key=value ...]
 

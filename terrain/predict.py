@@ -4,7 +4,8 @@ Camera only, as on the robot: every frame is prepared as in training (the checkp
 classified by Lightning's predict loop (``TerrainClassifier.predict_step``), and written as
 ``frame,time_s,label,cluster,confidence`` to ``output`` (atomically). ``time_s`` is the frame's time from the
 video's start, index / fps, the time training pairs a frame with its audio by (scene.yaml's fps for a split
-directory, else the container's); it is empty for a frames folder outside a scene. Reports frames per second,
+directory, a drive of it or their own video or frames/ folder, else the container's); it is empty for a frames
+folder outside a scene. Reports frames per second,
 decoding included.
 """
 
@@ -33,25 +34,32 @@ from terrain.models import TerrainClassifier
 log = RankedLogger(__name__)
 
 
+def _scene_fps(split_dir: Path) -> float | None:
+    """scene.yaml's fps for a split directory (<scene>/test) or one drive of it (<scene>/test/<drive>)."""
+    split_dir = split_dir.absolute()  # "." has a parent too
+    scene_dir = next((d for d in (split_dir.parent, split_dir.parent.parent) if (d / "scene.yaml").is_file()), None)
+    return read_scene_info(scene_dir).fps if scene_dir is not None else None
+
+
 def frame_source(path: Path) -> tuple[Path, float | None]:
-    """A video file, a frames folder, or a split directory of a scene (its scene.yaml gives the fps).
+    """A video file, a frames folder, or a split directory of a scene, with the frame rate of its scene.yaml where
+    it is part of one (a split, a drive of it, or their own video or frames/ folder), else None.
 
     A directory holding a video (or a frames/ folder) is a split directory, whatever images lie beside it.
     """
     if not path.exists():
         raise SceneFormatError(f"{path}: input missing (a video file, a frames/ folder or a scene split directory)")
+    if path.name in VIDEO_NAMES + ("frames",):  # a split's (or drive's) own source
+        return path, _scene_fps(path.parent)
     if path.is_file():
         return path, None
     if any((path / name).exists() for name in VIDEO_NAMES + ("frames",)):
-        # a split directory (<scene>/test) or one drive of it (<scene>/test/<drive>): scene.yaml gives the fps
-        scene_dir = next((d for d in (path.parent, path.parent.parent) if (d / "scene.yaml").is_file()), None)
-        fps = read_scene_info(scene_dir).fps if scene_dir is not None else None
         source = video_source(path)
         stray = [p.name for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
         if stray:
             log.warning("%s: ignoring %d image(s) beside %s (%s)", path, len(stray), source.name,
                         ", ".join(stray[:3]))
-        return source, fps
+        return source, _scene_fps(path)
     if any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
         return path, None
     if (path / "scene.yaml").is_file():  # a scene's root
@@ -131,7 +139,8 @@ def predict(ckpt_path: str | Path, input_path: str | Path, output: str | Path, b
     names = model.cluster_names
     rate = fps or container_frame_rate(source)  # iter_frames checked the frames' stamps against index / rate
     if rate is None:
-        log.warning("%s: no frame rate (a frames folder outside a scene): time_s is left empty", source)
+        log.warning("%s: no frame rate (%s): time_s is left empty", source,
+                    "a frames folder outside a scene" if source.is_dir() else "its container states none")
     atomic_write_csv(output, [["frame", "time_s", "label", "cluster", "confidence"],
                               *([i, "" if rate is None else f"{i / rate:.6f}", names[k], int(k), f"{probs[i, k]:.4f}"]
                                 for i, k in enumerate(np.argmax(probs, axis=1)))])

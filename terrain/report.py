@@ -302,5 +302,6 @@ def _runs_rows(runs: list[tuple[Path, dict]]) -> list[list]:
                      _num(t.get("macro_f1")), _num(t.get("accuracy_majority_map")), run])
     return rows
 
+
 if __name__ == "__main__":
     main()

@@ -233,3 +233,40 @@ def test_image_turns_resume_where_the_checkpoint_left_them(tmp_path):
     plain = {}
     AudioVisualVAE(**net).on_save_checkpoint(plain)
     assert plain == {}  # nothing is added without the option
+
+
+def test_a_resumed_fit_with_image_turns_trains_as_an_uninterrupted_one(tmp_path):
+    """Through Lightning's own resume (fit from the epoch checkpoint, loaded with weights_only): three epochs
+    straight and two plus a resumed third end with the same turns' generator and the same weights. Lightning
+    calls the module's checkpoint hooks; were they not called (or overridden without them), the resumed epoch
+    would draw the first epoch's turns again."""
+    import lightning as L
+    from torch.utils.data import DataLoader, Dataset
+
+    from terrain.callbacks.checkpoint import EpochCheckpoint
+    from terrain.models import VisualVAE
+
+    class Frames(Dataset):
+        x = torch.rand(24, 3, 16, 16, generator=torch.Generator().manual_seed(0))
+
+        def __len__(self):
+            return len(self.x)
+
+        def __getitem__(self, i):
+            return {"image": self.x[i], "index": torch.tensor(i)}
+
+    def fit(epochs, ckpt, resume):
+        L.seed_everything(0, verbose=False)
+        model = VisualVAE(image_size=16, channels=[4, 8], image_turns=True)
+        trainer = L.Trainer(max_epochs=epochs, callbacks=[EpochCheckpoint(ckpt)], logger=False,
+                            enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                            limit_val_batches=0, accelerator="cpu", devices=1)
+        trainer.fit(model, DataLoader(Frames(), batch_size=8, shuffle=True),
+                    ckpt_path=str(ckpt) if resume else None, weights_only=True)
+        return model
+
+    straight = fit(3, tmp_path / "a.ckpt", resume=False)
+    fit(2, tmp_path / "b.ckpt", resume=False)
+    resumed = fit(3, tmp_path / "b.ckpt", resume=True)
+    assert torch.equal(straight._generator().get_state(), resumed._generator().get_state())
+    assert all(torch.equal(p, q) for p, q in zip(straight.state_dict().values(), resumed.state_dict().values()))

@@ -119,10 +119,22 @@ def test_predict_is_the_test_loop_on_a_video(ours_run, data_dir, tiny_scene, tmp
     # each frame's time is index / fps, the time its audio is taken at in training (the container's 30 fps here)
     assert summary["fps"] == 30 and [r["time_s"] for r in rows[:3]] == ["0.000000", "0.033333", "0.066667"]
     assert float(rows[-1]["time_s"]) == pytest.approx(149 / 30, abs=1e-6)
-    # a split directory works too (scene.yaml's fps), and gives the same labels and times
+    # a split directory works too, and gives the same labels
     predict(ckpt, tiny_scene / "test", tmp_path / "pred2.csv", progress=False)
-    rows2 = read_csv(tmp_path / "pred2.csv")
-    assert [r["label"] for r in rows2] == labels and [r["time_s"] for r in rows2] == [r["time_s"] for r in rows]
+    assert [r["label"] for r in read_csv(tmp_path / "pred2.csv")] == labels
+    # inside a scene, scene.yaml's rate gives the times (29.97 fps: within the container's 30 over 150 frames),
+    # for its split, the split's video and its frames/ folder alike
+    scene = tmp_path / "scene2997"
+    (scene / "test" / "frames").mkdir(parents=True)
+    (scene / "scene.yaml").write_text((tiny_scene / "scene.yaml").read_text().replace("fps: 30.0", "fps: 29.97"))
+    (scene / "test" / "video.mp4").symlink_to(tiny_scene / "test" / "video.mp4")
+    for i, frame in zip(range(3), iter_frames(tiny_scene / "test" / "video.mp4", bgr=True)):
+        cv2.imwrite(str(scene / "test" / "frames" / f"{i:06d}.png"), frame)
+    for source in (scene / "test" / "video.mp4", scene / "test" / "frames"):
+        summary = predict(ckpt, source, tmp_path / "pred2997.csv", progress=False)
+        rows2997 = read_csv(tmp_path / "pred2997.csv")
+        assert summary["fps"] == 29.97 and [r["time_s"] for r in rows2997[:3]] == ["0.000000", "0.033367", "0.066733"]
+        assert [r["label"] for r in rows2997] == labels[:len(rows2997)]
     # a bare frames folder has no rate: the times stay empty, with a warning that says so
     frames = tmp_path / "frames"
     frames.mkdir()

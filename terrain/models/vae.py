@@ -57,7 +57,7 @@ class VAEModule(RepresentationModule):
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         state = checkpoint.get("image_turns_generator")
         if self.image_turns and state is not None:
-            self._generator().set_state(state)
+            self._generator().set_state(state.cpu())  # a CPU generator, wherever map_location put the state
 
     def _beta(self) -> float:
         # KL warm-up keeps the encoder from collapsing onto the prior before the decoder is useful
