@@ -5,6 +5,7 @@ lacks; bench/audio_speed.py: the speed taken out of audio features."""
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -590,3 +591,17 @@ def test_texture_scale_at_scale_one_is_the_shipped_statistic_and_coarser_scales_
     assert np.isnan(texture_scale.heading_gap(z, np.array([0, 1, 1]), []))
     with pytest.raises(ValueError, match="leave at least 2 blocks per side, got 8"):
         texture_scale.pooled_statistics(stripes, 8)
+
+
+BENCH = Path(__file__).resolve().parent.parent / "bench"
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in BENCH.glob("*.py") if ">>> " in p.read_text()))
+def test_the_bench_examples_hold(name):
+    """The >>> examples in bench/ (pytest collects doctests from terrain/ only): an example that no longer holds
+    after a change to its function fails here."""
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
