@@ -1,11 +1,13 @@
 """Pool bench/select_variant.py outputs of disjoint run sets: each candidate's mean NMI over all their runs, and
 one candidate's per-run difference from another (the paired comparison a selection rule reads).
 
-    .venv/bin/python bench/pool_select.py OUTPUT.md [OUTPUT.md ...] [--paired CANDIDATE REFERENCE]
+    .venv/bin/python bench/pool_select.py OUTPUT.md [OUTPUT.md ...] [--paired CANDIDATE REFERENCE] [--by-scene]
 
 Each OUTPUT.md is the stdout of one select_variant.py command; its per-run lines ("<scene> seed <n>: <name>
 <nmi> (ceiling ...); ...") are read, so the means are of the runs' values, not of the rounded table means. A
-candidate missing from some file is left out (the pooled table needs every run).
+candidate missing from some file is left out (the pooled table needs every run). ``--by-scene``: each
+candidate's mean per scene over the pooled runs, the total as the mean of the scene means (as select_variant's
+per-scene table), and each scene's best candidate.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("outputs", nargs="+", type=Path)
     ap.add_argument("--paired", nargs=2, metavar=("CANDIDATE", "REFERENCE"))
+    ap.add_argument("--by-scene", action="store_true", help="per-scene means and each scene's best candidate")
     args = ap.parse_args()
     scenes: list[str] = []  # each pooled run's scene, in the pooled order
     files = [per_run(p, scenes) for p in args.outputs]
@@ -56,6 +59,8 @@ def main() -> None:
     for name in sorted(common, key=lambda n: -statistics.fmean(pooled[n])):
         print(f"| {name} | " + " | ".join(f"{statistics.fmean(f[name]):.1f}" for f in files)
               + f" | {statistics.fmean(pooled[name]):.1f} | {min(pooled[name]):.1f} | {len(pooled[name])} |")
+    if args.by_scene:
+        scene_table(pooled, scenes)
     if args.paired:
         candidate, reference = args.paired
         missing = [n for n in args.paired if n not in pooled]
@@ -76,6 +81,21 @@ def main() -> None:
             by_scene.setdefault(scene, []).append(d)
         print("- pooled, mean difference per scene: "
               + ", ".join(f"{scene} {statistics.fmean(d):+.2f}" for scene, d in by_scene.items()))
+
+
+def scene_table(pooled: dict[str, list[float]], scenes: list[str]) -> None:
+    """Each candidate's mean per scene over its runs and their mean (the total), best total first; then each
+    scene's best candidate."""
+    order = list(dict.fromkeys(scenes))
+    means = {name: [statistics.fmean(v for s, v in zip(scenes, values) if s == scene) for scene in order]
+             for name, values in pooled.items()}
+    print("\n| variant | " + " | ".join(order) + " | total |")
+    print("|---|" + "---|" * (len(order) + 1))
+    for name in sorted(means, key=lambda n: -statistics.fmean(means[n])):
+        print(f"| {name} | " + " | ".join(f"{m:.1f}" for m in means[name]) + f" | {statistics.fmean(means[name]):.1f} |")
+    print("\nBest per scene: " + "; ".join(
+        f"{scene} {max(means, key=lambda n: means[n][i])} {max(m[i] for m in means.values()):.1f}"
+        for i, scene in enumerate(order)))
 
 
 if __name__ == "__main__":

@@ -46,6 +46,20 @@ def test_pooled_means_are_over_the_runs_and_the_pair_is_per_run(tmp_path, monkey
     assert "- pooled, mean difference per scene: SH +25.00, NSH -30.00" in capsys.readouterr().out
 
 
+def test_by_scene_means_are_over_each_scenes_runs_and_the_total_over_scenes(tmp_path, monkeypatch, capsys):
+    """--by-scene: SH has two runs (seeds 1 and 2), NSH one; a scene's mean is over its runs, the total the mean
+    of the scene means (a mean over runs would give a 66.7 / b 60.0), and each scene names its best candidate."""
+    (tmp_path / "one.md").write_text(FIRST)
+    (tmp_path / "three.md").write_text("SH seed 2: a 80.0 (ceiling 90.0); b 40.0 (ceiling 90.0)\n")
+    monkeypatch.setattr(sys, "argv", ["pool_select", str(tmp_path / "one.md"), str(tmp_path / "three.md"),
+                                      "--by-scene"])
+    pool_select.main()
+    out = capsys.readouterr().out
+    assert "| variant | SH | NSH | total |" in out
+    assert "| b | 50.0 | 80.0 | 65.0 |\n| a | 75.0 | 50.0 | 62.5 |" in out  # best total first
+    assert "Best per scene: SH a 75.0; NSH b 80.0" in out
+
+
 def test_a_file_that_is_not_a_select_variant_output_is_named(tmp_path):
     (tmp_path / "notes.md").write_text("# some notes\n| a | 1 |\n")
     with pytest.raises(SystemExit, match=r"notes\.md: no per-run lines .*not a select_variant\.py output"):
