@@ -235,6 +235,7 @@ def test_image_turns_resume_where_the_checkpoint_left_them(tmp_path):
     assert plain == {}  # nothing is added without the option
 
 
+@pytest.mark.filterwarnings("ignore:You defined a `validation_step` but have no `val_dataloader`")  # train only
 def test_a_resumed_fit_with_image_turns_trains_as_an_uninterrupted_one(tmp_path):
     """Through Lightning's own resume (fit from the epoch checkpoint, loaded with weights_only): three epochs
     straight and two plus a resumed third end with the same turns' generator and the same weights. Lightning
@@ -260,7 +261,7 @@ def test_a_resumed_fit_with_image_turns_trains_as_an_uninterrupted_one(tmp_path)
         model = VisualVAE(image_size=16, channels=[4, 8], image_turns=True)
         trainer = L.Trainer(max_epochs=epochs, callbacks=[EpochCheckpoint(ckpt)], logger=False,
                             enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                            limit_val_batches=0, accelerator="cpu", devices=1)
+                            accelerator="cpu", devices=1)
         trainer.fit(model, DataLoader(Frames(), batch_size=8, shuffle=True),
                     ckpt_path=str(ckpt) if resume else None, weights_only=True)
         return model
