@@ -29,8 +29,9 @@ from finished_runs import finished_runs  # bench/
 CANDIDATES = {"paper literal": {}}
 # (the shipped experiment=ours is "median x4", conf/clustering/ours.yaml, from a4c595c to c982de0 "rank x6";
 # "none x1" is ours_unscaled)
+# (5, 7, 10 and 12 since the bound of RESULTS "How far the paper's open choices can take `ours`": the extended grid)
 for scale in ("none", "median", "rank", "zscore"):
-    for per in (1, 2, 3, 4, 6, 8):
+    for per in (1, 2, 3, 4, 5, 6, 7, 8, 10, 12):
         CANDIDATES[f"{scale} x{per}"] = {"scale": scale, "components_per_cluster": per, "n_init": 1 if per == 1 else 3}
 # eq. 3's minimum replaced by sqrt(Da^2 + Dv^2) (Table II's "w/o feature switching") at the chosen scale and K
 CANDIDATES["rank x6 no-switch"] = {**CANDIDATES["rank x6"], "switching": False}
