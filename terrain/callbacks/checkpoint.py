@@ -54,9 +54,7 @@ class EpochCheckpoint(L.Callback):
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         tmp = self.path.with_name(f".{self.path.name}.partial")
-        # every rank calls it; rank 0 writes. The full state (optimiser, loops, callbacks), not the weights only:
-        # what a resume needs (stated, Lightning logs a line for every save that leaves it unset)
-        trainer.save_checkpoint(tmp, weights_only=False)
+        trainer.save_checkpoint(tmp)  # every rank calls it; rank 0 writes (with optimiser and loop states: resume)
         if trainer.is_global_zero:
             _fsync(tmp)
             os.chmod(tmp, 0o666 & ~current_umask())
