@@ -173,15 +173,20 @@ def _in_natural_order(paths: list[Path], name_of, clash) -> list[Path]:
     return [p for _, p in keyed]
 
 
+def _container_property(source: Path, prop: int) -> float:
+    """One property a video's container states (OpenCV's 0 where it states none)."""
+    cap = cv2.VideoCapture(str(source))
+    try:
+        return cap.get(prop)
+    finally:
+        cap.release()
+
+
 def estimate_frame_count(source: Path) -> int | None:
     """Frames to expect (exact for a folder; the container's estimate for a video): for progress bars only."""
     if source.is_dir():
         return len(frame_files(source))
-    cap = cv2.VideoCapture(str(source))
-    try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    finally:
-        cap.release()
+    n = int(_container_property(source, cv2.CAP_PROP_FRAME_COUNT))
     return n if n > 0 else None
 
 
@@ -189,11 +194,7 @@ def container_frame_rate(source: Path) -> float | None:
     """The frame rate a video's container states (None for a frames folder or a container without one)."""
     if source.is_dir():
         return None
-    cap = cv2.VideoCapture(str(source))
-    try:
-        rate = cap.get(cv2.CAP_PROP_FPS)
-    finally:
-        cap.release()
+    rate = _container_property(source, cv2.CAP_PROP_FPS)
     return rate if math.isfinite(rate) and rate > 0 else None
 
 
