@@ -5,8 +5,7 @@ classified by Lightning's predict loop (``TerrainClassifier.predict_step``), and
 ``frame,time_s,label,cluster,confidence`` to ``output`` (atomically). ``time_s`` is the frame's time from the
 video's start, index / fps, the time training pairs a frame with its audio by (scene.yaml's fps for a split
 directory, a drive of it or their own video or frames/ folder, else the container's); it is empty for a frames
-folder outside a scene. Reports frames per second,
-decoding included.
+folder outside a scene. Reports frames per second, decoding included.
 """
 
 from __future__ import annotations
